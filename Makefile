@@ -1,0 +1,36 @@
+# Two commands do everything on a fresh machine (Python 3.11):
+#   make demo   set up .venv and run the main job
+#   make test   set up .venv and run the test suite
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.peach-installed
+DATA_DIR ?= data
+JOBS ?= 2
+
+.PHONY: setup demo data test lint clean
+
+setup: $(STAMP)
+
+# torch is pinned and installed first: a CPU build of 2.13.0 is available locally, while an
+# unpinned resolve would pull a multi-GB CUDA build.
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check torch==2.13.0
+	$(BIN)/python -m pip install --quiet --disable-pip-version-check -e '.[dev]'
+	touch $(STAMP)
+
+data: setup
+	$(BIN)/peach-data scene=deforming_block preset=small data_dir=$(DATA_DIR) jobs=$(JOBS)
+
+demo: setup
+	$(BIN)/python -m peach.demo data_dir=$(DATA_DIR) jobs=$(JOBS)
+
+test: setup
+	$(BIN)/python -m pytest -q
+
+lint: setup
+	$(BIN)/ruff check . && $(BIN)/ruff format --check .
+
+clean:
+	rm -rf $(VENV) .pytest_cache build dist

@@ -1,0 +1,3 @@
+name: param
+losses:
+  param: {scale: 0.02}

@@ -1,0 +1,3 @@
+name: sdf
+losses:
+  sdf: {scale: 0.5, max_queries: "${sizes.sdf_queries}"}

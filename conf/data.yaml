@@ -1,0 +1,31 @@
+# peach-data: generate every split of one scene.
+#   peach-data scene=deforming_block preset=small data_dir=data jobs=2
+defaults:
+  - scene: deforming_block   # a scene config group option; registered scenes without YAML work too
+  - preset: small            # tiny | small | paper (preset.data names the dataset preset)
+  - _self_
+  - override hydra/job_logging: disabled
+  - override hydra/hydra_logging: disabled
+
+data_dir: data           # datasets go to <data_dir>/<scene>/<preset>/<split>.h5
+seed: 0                  # fixes every task and trajectory, whatever `jobs` is
+jobs: 2                  # worker processes
+progress: true
+
+hydra:
+  run:
+    dir: .
+  output_subdir: null
+  job:
+    chdir: false
+  help:
+    app_name: peach-data
+    header: |
+      peach-data: generate a scene's train/val/test datasets (HDF5, format_version 1).
+      Usage: peach-data scene=<name> preset=<tiny|small|paper> data_dir=<dir> [seed=0] [jobs=2]
+      Resumable: rerun the same command after an interruption.
+    footer: ""
+    template: |
+      ${hydra.help.header}
+      Options and defaults:
+      $CONFIG

@@ -1,0 +1,3 @@
+# No Context: the simulator gets no material code.
+name: none
+hparams: {}

@@ -1,0 +1,4 @@
+wandb: false
+csv: true
+project: peach
+entity: null

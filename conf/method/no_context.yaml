@@ -1,0 +1,7 @@
+# @package _global_
+defaults:
+  - override /encoder: none
+  - override /aggregator: mean
+  - override /simulator: mango
+  - override /aux: none
+method_name: no_context

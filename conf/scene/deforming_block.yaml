@@ -1,0 +1,49 @@
+# Deforming Block (2D): trapezoid block, rigid circular collider, Poisson ratio varies.
+name: deforming_block
+dim: 2
+collider_radius: 2.0  # collider-object graph edges: within this many median edge lengths
+
+# Model sizes per preset: no bigger than the scene needs (docs/results/deforming_block_demo.md).
+sizes:
+  tiny:
+    latent_dim: 16
+    encoder_width: 16
+    tokenizer_widths: [16, 16, 32]
+    frame_stride: 4
+    points_per_frame: 32
+    simulator_width: 16
+    simulator_blocks: 1
+    batch_size: 2
+    max_steps: 4
+    val_every: 2
+    max_val_targets: 1
+    max_test_targets: 1
+    sdf_queries: 16
+  small:
+    latent_dim: 64
+    encoder_width: 64
+    tokenizer_widths: [32, 64, 128]
+    frame_stride: 2
+    points_per_frame: 128
+    simulator_width: 64
+    simulator_blocks: 5
+    batch_size: 4
+    max_steps: 2000
+    val_every: 250
+    max_val_targets: 2
+    max_test_targets: null
+    sdf_queries: 128
+  paper:
+    latent_dim: 128
+    encoder_width: 128
+    tokenizer_widths: [128, 256, 512]
+    frame_stride: 1
+    points_per_frame: null
+    simulator_width: 128
+    simulator_blocks: 15
+    batch_size: 1
+    max_steps: 500000
+    val_every: 5000
+    max_val_targets: null
+    max_test_targets: null
+    sdf_queries: 256

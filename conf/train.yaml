@@ -1,0 +1,40 @@
+# peach-train: train and evaluate one model (Hydra; add -m for sweeps).
+#   peach-train scene=deforming_block method=peach aux=both preset=small seed=0
+#   peach-train -m aux=none,sdf,param,both seed=0,1,2,3
+# `method` sets encoder/aggregator/simulator/aux together; each can still be overridden.
+defaults:
+  - scene: deforming_block
+  - preset: small
+  - encoder: peach
+  - aggregator: softmax
+  - simulator: mango
+  - aux: both
+  - method: peach
+  - trainer: default
+  - logger: default
+  - experiment: null
+  - _self_
+
+seed: 0
+data_dir: data            # datasets live in <data_dir>/<scene>/<preset.data>/<split>.h5
+data_jobs: 2              # processes used to build missing data
+experiment_name: default  # groups runs in wandb and in runs/
+ckpt_path: null           # resume a killed run from this checkpoint
+num_threads: 1            # torch intra-op threads (1 was fastest on the 2-core CPU)
+
+# The scene's per-preset model sizes; encoder/simulator configs read from here.
+sizes: ${scene.sizes.${preset.name}}
+
+run_dir: ${hydra:runtime.output_dir}
+
+hydra:
+  run:
+    dir: runs/${experiment_name}/${scene.name}/${hydra:runtime.choices.method}_aux-${hydra:runtime.choices.aux}_seed${seed}
+  sweep:
+    dir: multirun/${experiment_name}/${now:%Y-%m-%d_%H-%M-%S}
+    subdir: ${hydra.job.num}_${scene.name}_${hydra:runtime.choices.method}_aux-${hydra:runtime.choices.aux}_seed${seed}
+  job:
+    chdir: false
+  job_logging:
+    root:
+      level: INFO

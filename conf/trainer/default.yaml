@@ -1,0 +1,18 @@
+max_steps: ${sizes.max_steps}
+batch_size: ${sizes.batch_size}
+val_every: ${sizes.val_every}      # optimiser steps between validations
+lr: ${preset.lr}
+weight_decay: ${preset.weight_decay}
+lr_schedule: cosine                # cosine | constant
+grad_clip: 0.5                     # MaNGO's clipping
+context_min: 1                     # C ~ U{context_min..context_max} per training batch
+context_max: 8
+max_val_targets: ${sizes.max_val_targets}    # per val task (null: all)
+max_test_targets: ${sizes.max_test_targets}  # per test task (null: all)
+test_context_sizes: [1, 2, 3, 4, 5, 6, 7, 8]
+accelerator: cpu
+devices: 1
+precision: 32
+num_workers: 0
+detect_nan: true                   # stop on a non-finite loss, naming step and tasks
+progress: true

@@ -1,0 +1,56 @@
+"""``peach-train``: train and evaluate one model, or a sweep with ``-m`` (Hydra)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import hydra
+from hydra.core.config_store import ConfigStore
+from omegaconf import DictConfig
+
+from peach.errors import PeachError
+from peach.paths import conf_dir
+from peach.registry import AGGREGATORS, ENCODERS, SIMULATORS
+
+
+def register_plugin_configs() -> None:
+    """Give every registered plugin without a YAML of its own a config node, so that
+    ``encoder=<name>`` works for a third-party encoder that ships none (its constructor
+    defaults then apply)."""
+    cs = ConfigStore.instance()
+    for group, reg in (("encoder", ENCODERS), ("aggregator", AGGREGATORS),
+                       ("simulator", SIMULATORS)):
+        for name in reg.names():
+            if not (conf_dir() / group / f"{name}.yaml").exists():
+                cs.store(group=group, name=name, node={"name": name, "hparams": {}},
+                         provider="peach-plugins")
+
+
+@hydra.main(config_path=str(conf_dir()), config_name="train", version_base="1.3")
+def _main(cfg: DictConfig) -> float | None:
+    from hydra.core.hydra_config import HydraConfig
+
+    from peach.training.module import NonFiniteLossError
+    from peach.training.run import train_and_evaluate
+
+    run_dir = Path(HydraConfig.get().runtime.output_dir)
+    try:
+        metrics = train_and_evaluate(cfg, run_dir)
+    except (PeachError, NonFiniteLossError) as exc:
+        print(f"peach-train: error: {exc}", file=sys.stderr)
+        if HydraConfig.get().mode.name == "MULTIRUN":
+            raise  # the launcher records the failed job
+        sys.exit(2)
+    c8 = metrics["test"]["rollout_mse"].get("8")
+    print(f"peach-train: {run_dir}: test rollout MSE (C=8) = {c8:.4g}")
+    return c8
+
+
+def main() -> None:
+    register_plugin_configs()
+    _main()
+
+
+if __name__ == "__main__":
+    main()

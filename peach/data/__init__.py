@@ -1,0 +1,1 @@
+"""Data contracts: the HDF5 dataset format, batch containers, datasets and normalisation."""

@@ -1,0 +1,245 @@
+"""Tasks from a dataset file, episodes (context + target from one task), and collation."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import h5py
+import numpy as np
+import torch
+from torch.utils.data import Dataset, Sampler
+
+from peach.data.batch import ContextBatch, TargetBatch, TaskBatch
+from peach.data.format import check_file, task_name, traj_name
+from peach.data.graph import collider_edges, median_edge_length, mesh_edges
+from peach.data.normalize import Stats
+from peach.errors import DataError
+
+
+class TaskStore:
+    """Read-on-demand view of one split file; ``cache`` keeps what was read in memory.
+
+    The file handle is opened lazily per process, so a store can cross into DataLoader workers.
+    """
+
+    def __init__(self, path: str | Path, scene: str | None = None, dim: int | None = None,
+                 cache: bool = True) -> None:
+        self.path = Path(path)
+        if not self.path.exists():
+            raise DataError(f"dataset file {self.path} does not exist")
+        self.attrs = check_file(self.path, scene=scene, dim=dim)
+        self.cache = cache
+        self._file: h5py.File | None = None
+        self._traj: dict[tuple[int, int], dict[str, np.ndarray]] = {}
+        f = self._h5()
+        self.task_names = sorted(k for k in f if k.startswith("task_"))
+        self._params = [np.asarray(f[t].attrs["params"], np.float64) for t in self.task_names]
+        self._n_traj = [len([k for k in f[t] if k.startswith("traj_")]) for t in self.task_names]
+        if not self.task_names:
+            raise DataError(f"{self.path}: holds no task groups")
+
+    def _h5(self) -> h5py.File:
+        if self._file is None:
+            self._file = h5py.File(self.path, "r")
+        return self._file
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_file": None}
+
+    @property
+    def n_tasks(self) -> int:
+        return len(self.task_names)
+
+    def n_traj(self, i: int) -> int:
+        return self._n_traj[i]
+
+    def params(self, i: int) -> np.ndarray:
+        return self._params[i]
+
+    def traj(self, i: int, j: int) -> dict[str, np.ndarray]:
+        key = (i, j)
+        if key in self._traj:
+            return self._traj[key]
+        g = self._h5()[self.task_names[i]][traj_name(j)]
+        rec = {k: g[k][()] for k in g}
+        if self.cache:
+            self._traj[key] = rec
+        return rec
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One sample: ``context`` trajectory indices and a ``target`` index of task ``task``."""
+
+    task: int
+    context: tuple[int, ...]
+    target: int
+
+
+class EpisodeDataset(Dataset):
+    """Turns an ``Episode`` into normalised tensors (see ``collate``)."""
+
+    def __init__(self, store: TaskStore, stats: Stats, collider_radius: float = 2.0,
+                 with_sdf: bool = True, with_mesh_context: bool = False) -> None:
+        self.store, self.stats = store, stats
+        self.collider_radius = collider_radius  # in median mesh-edge lengths
+        self.with_sdf, self.with_mesh_context = with_sdf, with_mesh_context
+        self._graphs: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def __len__(self) -> int:
+        return self.store.n_tasks
+
+    def graph(self, i: int, j: int, rec: dict) -> tuple[np.ndarray, np.ndarray]:
+        """Edges [2, E] and edge types [E] of one trajectory (cached)."""
+        if (i, j) not in self._graphs:
+            me = mesh_edges(rec["cells"])
+            h = median_edge_length(rec["mesh_pos"][0], me)
+            ce = collider_edges(rec["mesh_pos"], rec["node_type"], self.collider_radius * h)
+            edges = np.concatenate([me, ce], axis=1)
+            etype = np.concatenate([np.zeros(me.shape[1]), np.ones(ce.shape[1])]).astype(np.int64)
+            self._graphs[(i, j)] = (edges, etype)
+        return self._graphs[(i, j)]
+
+    def target(self, i: int, j: int) -> dict[str, torch.Tensor]:
+        rec = self.store.traj(i, j)
+        edges, etype = self.graph(i, j, rec)
+        out = {
+            "mesh_pos": torch.from_numpy(self.stats.pos(rec["mesh_pos"])),
+            "node_type": torch.from_numpy(rec["node_type"].astype(np.int64)),
+            "edges": torch.from_numpy(edges),
+            "edge_type": torch.from_numpy(etype),
+        }
+        if "node_load" in rec:
+            out["node_load"] = torch.from_numpy(self.stats.load(rec["node_load"]))
+        return out
+
+    def context(self, i: int, idx: Sequence[int]) -> dict[str, torch.Tensor]:
+        recs = [self.store.traj(i, j) for j in idx]
+        T = recs[0]["mesh_pos"].shape[0]
+        out = {
+            "pc_pos": torch.from_numpy(np.stack([self.stats.pos(r["pc_pos"]) for r in recs])),
+            "pc_type": torch.from_numpy(np.stack([r["pc_type"].astype(np.int64) for r in recs])),
+            "pc_time": torch.from_numpy(
+                np.stack([r["pc_frames"] / max(T - 1, 1) for r in recs]).astype(np.float32)
+            ),
+        }
+        if self.with_sdf:
+            out["sdf_query"] = torch.from_numpy(np.stack([self.stats.pos(r["sdf_query"]) for r in recs]))
+            out["sdf_value"] = torch.from_numpy(np.stack([self.stats.dist(r["sdf_value"]) for r in recs]))
+        if self.with_mesh_context:
+            out["mesh_ctx"] = [torch.from_numpy(self.stats.pos(r["mesh_pos"])) for r in recs]
+        return out
+
+    def __getitem__(self, ep: Episode) -> dict:
+        return {
+            "context": self.context(ep.task, ep.context),
+            "target": self.target(ep.task, ep.target),
+            "params": torch.from_numpy(self.stats.params(self.store.params(ep.task))),
+            "task_id": ep.task,
+        }
+
+
+class EpisodeSampler(Sampler[list[Episode]]):
+    """Training batches: tasks shuffled per epoch, one context size C ~ U{c_min..c_max} per
+    batch, the target and C distinct context trajectories drawn from the same task."""
+
+    def __init__(self, store: TaskStore, batch_size: int, c_min: int, c_max: int,
+                 seed: int) -> None:
+        self.store, self.batch_size, self.c_min, self.c_max, self.seed = (
+            store, batch_size, c_min, c_max, seed)
+        self.epoch = 0
+        fewest = min(store.n_traj(i) for i in range(store.n_tasks))
+        if c_max + 1 > fewest:
+            raise DataError(
+                f"context size up to {c_max} needs {c_max + 1} trajectories per task (context + "
+                f"target), but a task of {store.path} has only {fewest}; lower context.max"
+            )
+
+    def __len__(self) -> int:
+        return -(-self.store.n_tasks // self.batch_size)
+
+    def __iter__(self) -> Iterator[list[Episode]]:
+        rng = np.random.default_rng([self.seed, self.epoch])
+        self.epoch += 1
+        order = rng.permutation(self.store.n_tasks)
+        for b in range(len(self)):
+            C = int(rng.integers(self.c_min, self.c_max + 1))
+            batch = []
+            for i in order[b * self.batch_size:(b + 1) * self.batch_size]:
+                perm = rng.permutation(self.store.n_traj(int(i)))
+                batch.append(Episode(int(i), tuple(int(x) for x in perm[1:C + 1]), int(perm[0])))
+            yield batch
+
+
+def eval_episodes(store: TaskStore, C: int, n_context_max: int = 8,
+                  max_targets: int | None = None) -> list[Episode]:
+    """Context = the task's first C trajectories; targets = those from index n_context_max on,
+    the same for every C so that errors at different C compare the same rollouts."""
+    eps = []
+    for i in range(store.n_tasks):
+        targets = list(range(n_context_max, store.n_traj(i)))[:max_targets]
+        if C > n_context_max or not targets:
+            raise DataError(
+                f"{store.path}: task {task_name(i)} has {store.n_traj(i)} trajectories; evaluation "
+                f"at context size {C} needs more than {n_context_max}"
+            )
+        eps += [Episode(i, tuple(range(C)), j) for j in targets]
+    return eps
+
+
+def _pad(xs: Sequence[torch.Tensor], dim: int, value=0) -> torch.Tensor:
+    """Stack tensors after padding axis ``dim`` (of each) to the longest."""
+    n = max(x.shape[dim] for x in xs)
+    out = []
+    for x in xs:
+        pad_shape = list(x.shape)
+        pad_shape[dim] = n - x.shape[dim]
+        out.append(torch.cat([x, x.new_full(pad_shape, value)], dim=dim))
+    return torch.stack(out)
+
+
+def collate(samples: list[dict]) -> TaskBatch:
+    """Pad nodes and edges to the largest graph of the batch and build a ``TaskBatch``."""
+    tg = [s["target"] for s in samples]
+    n_nodes = [t["node_type"].shape[0] for t in tg]
+    node_mask = _pad([torch.ones(n, dtype=torch.bool) for n in n_nodes], 0, False)
+    # padded edges point at node 0 and are masked out
+    edges = _pad([t["edges"] for t in tg], 1, 0)
+    edge_mask = _pad([torch.ones(t["edges"].shape[1], dtype=torch.bool) for t in tg], 0, False)
+    T = tg[0]["mesh_pos"].shape[0]
+    target = TargetBatch(
+        mesh_pos=_pad([t["mesh_pos"] for t in tg], 1),
+        node_type=_pad([t["node_type"] for t in tg], 0, 1),  # padding counts as clamped
+        node_mask=node_mask,
+        edges=edges,
+        edge_mask=edge_mask,
+        edge_type=_pad([t["edge_type"] for t in tg], 0),
+        time=torch.linspace(0, 1, T),
+        node_load=_pad([t["node_load"] for t in tg], 1) if "node_load" in tg[0] else None,
+    )
+    cx = [s["context"] for s in samples]
+    C = cx[0]["pc_pos"].shape[0]
+    mesh_pos = mesh_node_mask = None
+    if "mesh_ctx" in cx[0]:
+        flat = [m for c in cx for m in c["mesh_ctx"]]
+        mesh_pos = _pad(flat, 1).unflatten(0, (len(cx), C))
+        mesh_node_mask = _pad([torch.ones(m.shape[1], dtype=torch.bool) for m in flat], 0,
+                              False).unflatten(0, (len(cx), C))
+    context = ContextBatch(
+        pc_pos=torch.stack([c["pc_pos"] for c in cx]),
+        pc_type=torch.stack([c["pc_type"] for c in cx]),
+        pc_time=torch.stack([c["pc_time"] for c in cx]),
+        mask=torch.ones(len(cx), C, dtype=torch.bool),
+        sdf_query=torch.stack([c["sdf_query"] for c in cx]) if "sdf_query" in cx[0] else None,
+        sdf_value=torch.stack([c["sdf_value"] for c in cx]) if "sdf_value" in cx[0] else None,
+        mesh_pos=mesh_pos,
+        mesh_node_mask=mesh_node_mask,
+    )
+    return TaskBatch(
+        context=context,
+        target=target,
+        params=torch.stack([s["params"] for s in samples]),
+        task_id=torch.tensor([s["task_id"] for s in samples]),
+    )

@@ -1,0 +1,283 @@
+"""Dataset generation: parallel, deterministic for a seed, resumable, never half-written.
+
+Every trajectory is one unit of work, saved by the worker that made it to
+``<data_dir>/<scene>/<preset>/.staging/<split>/task_XXXXX/traj_YY.npz`` (temporary name, then
+rename).  When a split's units are all there, they are streamed into ``<split>.h5.tmp`` which
+is renamed to ``<split>.h5``.  An interrupted run therefore loses at most the trajectories in
+flight, and rerunning the same command resumes.  Seeds are derived per task and trajectory
+from (seed, split, task, trajectory), so the data do not depend on ``jobs``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+import peach
+from peach.data.format import (
+    FORMAT_VERSION,
+    SPLITS,
+    check_file,
+    check_trajectory,
+    split_path,
+    task_name,
+    traj_name,
+)
+from peach.errors import DataError
+from peach.interfaces.scene import Scene, ScenePreset
+from peach.registry import SCENES
+
+MARKER = ".peach-data"
+_SPLIT_CODE = {s: k for k, s in enumerate(SPLITS)}
+
+
+def task_rng(seed: int, split: str, task: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, _SPLIT_CODE[split], task, 0]))
+
+
+def traj_rng(seed: int, split: str, task: int, traj: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([seed, _SPLIT_CODE[split], task, 1 + traj]))
+
+
+def build_scene(name: str) -> Scene:
+    return SCENES.get(name)()
+
+
+def task_params(scene: Scene, preset: ScenePreset, seed: int, split: str, task: int) -> np.ndarray:
+    return np.asarray(scene.sample_params(task_rng(seed, split, task), split, preset), np.float64)
+
+
+@dataclass(frozen=True)
+class _Unit:
+    split: str
+    task: int
+    traj: int
+
+
+_WORKER_SCENES: dict[str, Scene] = {}
+
+
+def _worker_init() -> None:
+    # The parent handles Ctrl-C; workers finish the trajectory in hand so nothing is torn.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def _run_unit(scene_name: str, preset_name: str, seed: int, unit: _Unit, out: str) -> float:
+    t0 = time.perf_counter()
+    scene = _WORKER_SCENES.get(scene_name) or _WORKER_SCENES.setdefault(
+        scene_name, build_scene(scene_name)
+    )
+    preset = scene.preset(preset_name)
+    params = task_params(scene, preset, seed, unit.split, unit.task)
+    record = scene.generate_trajectory(
+        params, traj_rng(seed, unit.split, unit.task, unit.traj), preset
+    )
+    where = f"{scene_name}/{unit.split}/{task_name(unit.task)}/{traj_name(unit.traj)}"
+    check_trajectory(record, scene.dim, where)
+    path = Path(out)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.stem + ".tmp.npz")
+    np.savez(tmp, **record)
+    os.replace(tmp, path)
+    return time.perf_counter() - t0
+
+
+def prepare_data_dir(data_dir: Path) -> None:
+    """Create ``data_dir`` or accept an empty or peach-made one; refuse anything else."""
+    if data_dir.exists() and not data_dir.is_dir():
+        raise DataError(f"data_dir {data_dir} exists and is not a directory")
+    if data_dir.is_dir() and any(data_dir.iterdir()) and not (data_dir / MARKER).exists():
+        raise DataError(
+            f"data_dir {data_dir} is not empty and was not made by peach (no {MARKER} file); "
+            "choose a new or empty directory"
+        )
+    try:
+        data_dir.mkdir(parents=True, exist_ok=True)
+        (data_dir / MARKER).touch()
+    except OSError as exc:
+        raise DataError(f"data_dir {data_dir} is not writable: {exc}") from exc
+    if not os.access(data_dir, os.W_OK):
+        raise DataError(f"data_dir {data_dir} is not writable")
+
+
+def _check_manifest(staging: Path, manifest: dict) -> None:
+    path = staging / "manifest.json"
+    if path.exists():
+        old = json.loads(path.read_text())
+        if old != manifest:
+            diff = {k: (old.get(k), v) for k, v in manifest.items() if old.get(k) != v}
+            raise DataError(
+                f"{staging} holds an unfinished run with other settings {diff} (old, new); "
+                f"rerun with the old settings or delete {staging}"
+            )
+    else:
+        staging.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(manifest, indent=1))
+
+
+def _assemble(scene: Scene, preset_name: str, preset: ScenePreset, seed: int, split: str,
+              staging: Path, final: Path) -> None:
+    """Stream one split's trajectories from the staging area into its HDF5 file."""
+    tmp = final.with_name(final.name + ".tmp")
+    with h5py.File(tmp, "w") as f:
+        f.attrs.update(
+            format_version=FORMAT_VERSION,
+            scene=scene.name,
+            dim=scene.dim,
+            dt=scene.dt,
+            param_names=np.array(scene.param_names, dtype=h5py.string_dtype()),
+            seed=seed,
+            generator=f"peach-{peach.__version__}/{scene.name}-{scene.version}",
+            preset=preset_name,
+            n_tasks=preset.tasks[split],
+            trajectories_per_task=preset.trajectories_per_task,
+        )
+        for i in range(preset.tasks[split]):
+            g = f.create_group(task_name(i))
+            g.attrs["params"] = task_params(scene, preset, seed, split, i)
+            for j in range(preset.trajectories_per_task):
+                with np.load(staging / task_name(i) / f"{traj_name(j)}.npz") as rec:
+                    tg = g.create_group(traj_name(j))
+                    for key in rec.files:
+                        tg.create_dataset(key, data=rec[key], compression="lzf")
+    os.replace(tmp, final)
+
+
+def generate(
+    scene_name: str,
+    preset_name: str,
+    data_dir: str | Path,
+    seed: int = 0,
+    jobs: int = 2,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> dict:
+    """Generate every split of one scene at one preset; returns a summary dict."""
+    scene = build_scene(scene_name)
+    preset = scene.preset(preset_name)
+    if jobs < 1:
+        raise DataError(f"jobs must be >= 1, got {jobs}")
+    data_dir = Path(data_dir)
+    prepare_data_dir(data_dir)
+    out_dir = data_dir / scene_name / preset_name
+    out_dir.mkdir(parents=True, exist_ok=True)
+    staging = out_dir / ".staging"
+
+    todo_splits = []
+    for split in preset.tasks:
+        final = split_path(data_dir, scene_name, preset_name, split)
+        if final.exists():
+            attrs = check_file(final, scene=scene_name, dim=scene.dim)
+            if int(attrs["seed"]) != seed:
+                raise DataError(
+                    f"{final} was generated with seed {int(attrs['seed'])}, this run asks for "
+                    f"seed {seed}; use another data_dir or delete the file"
+                )
+            continue
+        todo_splits.append(split)
+    if todo_splits:
+        _check_manifest(
+            staging,
+            {"scene": scene_name, "preset": preset_name, "seed": seed,
+             "scene_version": scene.version, "format_version": FORMAT_VERSION},
+        )
+
+    units, done = [], 0
+    for split in todo_splits:
+        for i in range(preset.tasks[split]):
+            for j in range(preset.trajectories_per_task):
+                if (staging / split / task_name(i) / f"{traj_name(j)}.npz").exists():
+                    done += 1
+                else:
+                    units.append(_Unit(split, i, j))
+    total = done + len(units)
+    t0 = time.perf_counter()
+    unit_seconds: list[float] = []
+    if units:
+        if done:
+            log(f"resuming: {done}/{total} trajectories already generated")
+        _run_all(scene_name, preset_name, seed, units, staging, jobs, progress, done, total,
+                 unit_seconds)
+    for split in todo_splits:
+        _assemble(scene, preset_name, preset, seed, split, staging / split,
+                  split_path(data_dir, scene_name, preset_name, split))
+        shutil.rmtree(staging / split)
+    if staging.exists() and not any(p.is_dir() for p in staging.iterdir()):
+        shutil.rmtree(staging)
+    return summarize(data_dir, scene_name, preset_name, time.perf_counter() - t0, unit_seconds)
+
+
+def _run_all(scene_name, preset_name, seed, units, staging, jobs, progress, done, total,
+             unit_seconds) -> None:
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, initial=done, unit="traj", desc=f"{scene_name}", disable=not progress,
+               mininterval=1.0, dynamic_ncols=True)
+    out = {u: str(staging / u.split / task_name(u.task) / f"{traj_name(u.traj)}.npz")
+           for u in units}
+    try:
+        if jobs == 1:
+            for u in units:
+                unit_seconds.append(_run_unit(scene_name, preset_name, seed, u, out[u]))
+                bar.update()
+            return
+        with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
+                                 initializer=_worker_init) as pool:
+            pending = {pool.submit(_run_unit, scene_name, preset_name, seed, u, out[u])
+                       for u in units}
+            try:
+                while pending:
+                    finished, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        unit_seconds.append(fut.result())
+                        bar.update()
+            except BaseException:
+                for fut in pending:
+                    fut.cancel()
+                raise
+    finally:
+        bar.close()
+
+
+def summarize(data_dir: str | Path, scene_name: str, preset_name: str, wall_s: float = 0.0,
+              unit_seconds: list[float] | None = None) -> dict:
+    """Counts, shapes and parameter ranges of each split file, for printing."""
+    summary: dict = {"scene": scene_name, "preset": preset_name, "wall_s": round(wall_s, 2),
+                     "splits": {}}
+    if unit_seconds:
+        summary["seconds_per_trajectory"] = round(float(np.mean(unit_seconds)), 3)
+    for split in SPLITS:
+        path = split_path(data_dir, scene_name, preset_name, split)
+        if not path.exists():
+            continue
+        with h5py.File(path, "r") as f:
+            tasks = sorted(k for k in f if k.startswith("task_"))
+            params = np.stack([f[t].attrs["params"] for t in tasks])
+            g0 = f[tasks[0]]
+            tr0 = g0[sorted(g0)[0]]
+            summary["splits"][split] = {
+                "file": str(path),
+                "tasks": len(tasks),
+                "trajectories_per_task": len(g0),
+                "frames": tr0["mesh_pos"].shape[0],
+                "nodes": tr0["mesh_pos"].shape[1],
+                "points": tr0["pc_pos"].shape[1],
+                "observed_frames": tr0["pc_pos"].shape[0],
+                "param_min": dict(zip(f.attrs["param_names"].astype(str),
+                                      params.min(0).round(4).tolist(), strict=True)),
+                "param_max": dict(zip(f.attrs["param_names"].astype(str),
+                                      params.max(0).round(4).tolist(), strict=True)),
+                "size_mb": round(path.stat().st_size / 2**20, 2),
+            }
+    return summary

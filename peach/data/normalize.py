@@ -1,0 +1,68 @@
+"""Per-scene normalisation statistics, computed from the training split only."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass
+class Stats:
+    """Positions: x_n = (x - pos_mean) / pos_scale (one scale keeps shapes and distances
+    isotropic, so point clouds, meshes and SDF values share units).  Parameters map
+    [param_min, param_max] of the training split to [-1, 1].  Loads: f / load_scale."""
+
+    pos_mean: list[float]
+    pos_scale: float
+    param_min: list[float]
+    param_max: list[float]
+    load_scale: float = 1.0
+
+    def pos(self, x: np.ndarray) -> np.ndarray:
+        return ((x - np.asarray(self.pos_mean)) / self.pos_scale).astype(np.float32)
+
+    def dist(self, d: np.ndarray) -> np.ndarray:
+        return (d / self.pos_scale).astype(np.float32)
+
+    def params(self, p: np.ndarray) -> np.ndarray:
+        lo, hi = np.asarray(self.param_min), np.asarray(self.param_max)
+        return (2 * (p - lo) / np.where(hi > lo, hi - lo, 1.0) - 1).astype(np.float32)
+
+    def load(self, f: np.ndarray) -> np.ndarray:
+        return (f / self.load_scale).astype(np.float32)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Stats:
+        return cls(**d)
+
+
+def compute_stats(store) -> Stats:
+    """Streaming statistics over every trajectory of ``store`` (a ``TaskStore``)."""
+    n, s, s2, load2, nload = 0, 0.0, 0.0, 0.0, 0
+    params = []
+    for i in range(store.n_tasks):
+        params.append(store.params(i))
+        for j in range(store.n_traj(i)):
+            rec = store.traj(i, j)
+            x = rec["mesh_pos"].astype(np.float64).reshape(-1, rec["mesh_pos"].shape[-1])
+            n += x.shape[0]
+            s = s + x.sum(0)
+            s2 = s2 + (x**2).sum(0)
+            if "node_load" in rec:
+                load2 += float((rec["node_load"].astype(np.float64) ** 2).sum())
+                nload += rec["node_load"].size
+    mean = s / n
+    var = s2 / n - mean**2
+    p = np.stack(params)
+    load_scale = float(np.sqrt(load2 / nload)) if nload and load2 > 0 else 1.0
+    return Stats(
+        pos_mean=mean.tolist(),
+        pos_scale=float(np.sqrt(var.mean())),
+        param_min=p.min(0).tolist(),
+        param_max=p.max(0).tolist(),
+        load_scale=load_scale,
+    )

@@ -1,0 +1,1 @@
+"""Training and evaluation: the LightningModule, evaluation loops and the run driver."""

@@ -1,0 +1,139 @@
+"""The LightningModule, assembled from registry names."""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+import lightning as L
+import torch
+from torch import Tensor, nn
+
+from peach.data.batch import TaskBatch
+from peach.errors import ConfigError
+from peach.interfaces import EncoderOutput, ModelSpec, masked_rollout_mse
+from peach.registry import AGGREGATORS, AUX_LOSSES, ENCODERS, SIMULATORS
+
+
+class NonFiniteLossError(FloatingPointError):
+    pass
+
+
+def _accepted(cls: type, kwargs: dict) -> dict:
+    """Keep only keyword arguments ``cls`` accepts (a shared knob like tau may not apply)."""
+    params = inspect.signature(cls.__init__).parameters
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return kwargs
+    return {k: v for k, v in kwargs.items() if k in params}
+
+
+class PeachModule(L.LightningModule):
+    """Encoder -> aggregator -> simulator (+ aux losses), trained end to end.
+
+    ``model_cfg`` = {"encoder": {"name", "hparams"}, "aggregator": {...}, "simulator": {...},
+    "aux": {name: {"scale", ...}}}; ``optim`` = {"lr", "weight_decay", "max_steps",
+    "lr_schedule"}; ``stats`` are the training split's normalisation statistics.  All are plain
+    dicts so that checkpoints load with ``torch.load(..., weights_only=True)``.
+    """
+
+    def __init__(self, model_cfg: dict, spec: dict, stats: dict, optim: dict,
+                 detect_nan: bool = True) -> None:
+        super().__init__()
+        self.save_hyperparameters()
+        self.spec = ModelSpec(**spec)
+        enc = model_cfg["encoder"]
+        self.encoder = ENCODERS.get(enc["name"])(self.spec, **dict(enc.get("hparams") or {}))
+        d = self.encoder.latent_dim
+        agg = model_cfg["aggregator"]
+        self.aggregator = (
+            AGGREGATORS.get(agg["name"])(self.spec, **dict(agg.get("hparams") or {}))
+            if d > 0 else None
+        )
+        sim = model_cfg["simulator"]
+        self.simulator = SIMULATORS.get(sim["name"])(
+            self.spec, latent_dim=d, **dict(sim.get("hparams") or {})
+        )
+        self.aux = nn.ModuleDict()
+        for name, kw in (model_cfg.get("aux") or {}).items():
+            cls = AUX_LOSSES.get(name)
+            need = getattr(cls, "requires", "latent")
+            if need == "latent" and d == 0:
+                raise ConfigError(
+                    f"aux loss {name!r} needs a latent, but encoder {enc['name']!r} provides none; "
+                    "use aux=none with this encoder"
+                )
+            if need == "tokens" and self.encoder.consumes != "points":
+                raise ConfigError(
+                    f"aux loss {name!r} needs point-cloud patch tokens, but encoder "
+                    f"{enc['name']!r} consumes {self.encoder.consumes!r}; use aux=none or aux=param"
+                )
+            extra = {"tau": getattr(self.encoder, "tau", None)}
+            extra = {k: v for k, v in extra.items() if v is not None}
+            self.aux[name] = cls(self.spec, latent_dim=d, **_accepted(cls, {**extra, **kw}))
+        self.optim = optim
+        self.detect_nan = detect_nan
+
+    # ---- model ---------------------------------------------------------------------------
+    def encode(self, batch: TaskBatch) -> tuple[EncoderOutput, Tensor | None]:
+        enc = self.encoder(batch)
+        latent = None
+        if enc.latents is not None:
+            latent = self.aggregator(enc.latents, batch.context.mask)
+        return enc, latent
+
+    def forward(self, batch: TaskBatch) -> Tensor:
+        _, latent = self.encode(batch)
+        return self.simulator.rollout(batch.target, latent)
+
+    def losses(self, batch: TaskBatch) -> dict[str, Tensor]:
+        enc, latent = self.encode(batch)
+        out = {"sim": self.simulator.training_loss(batch.target, latent)}
+        total = out["sim"]
+        for name, aux in self.aux.items():
+            out[name] = aux(enc, latent, batch)
+            total = total + aux.scale * out[name]
+        out["total"] = total
+        return out
+
+    # ---- Lightning hooks -----------------------------------------------------------------
+    def transfer_batch_to_device(self, batch: Any, device: torch.device, dataloader_idx: int):
+        return batch.to(device)
+
+    def on_train_epoch_start(self) -> None:
+        sampler = getattr(self.trainer.train_dataloader, "batch_sampler", None)
+        if hasattr(sampler, "epoch"):
+            sampler.epoch = self.current_epoch  # same order after a resume
+
+    def training_step(self, batch: TaskBatch, batch_idx: int) -> Tensor:
+        losses = self.losses(batch)
+        if self.detect_nan and not torch.isfinite(losses["total"]):
+            raise NonFiniteLossError(
+                f"non-finite training loss ({ {k: float(v) for k, v in losses.items()} }) at step "
+                f"{self.global_step}, batch of task ids {batch.task_id.tolist()}"
+            )
+        B = batch.task_id.numel()
+        for k, v in losses.items():
+            self.log(f"train/{k}_loss", v, batch_size=B, prog_bar=k == "total")
+        self.log("train/context_size", float(batch.context.size), batch_size=B)
+        return losses["total"]
+
+    def validation_step(self, batch: TaskBatch, batch_idx: int) -> None:
+        mse = masked_rollout_mse(self(batch), batch.target)
+        self.log("val/rollout_mse", mse, batch_size=batch.task_id.numel(), prog_bar=True)
+
+    def configure_optimizers(self):
+        opt = torch.optim.AdamW(self.parameters(), lr=self.optim["lr"],
+                                weight_decay=self.optim["weight_decay"])
+        if self.optim.get("lr_schedule", "constant") == "cosine":
+            sched = torch.optim.lr_scheduler.CosineAnnealingLR(
+                opt, T_max=max(int(self.optim["max_steps"]), 1), eta_min=0.05 * self.optim["lr"])
+            return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
+        return opt
+
+    def n_params(self) -> dict[str, int]:
+        def count(m: nn.Module | None) -> int:
+            return sum(p.numel() for p in m.parameters()) if m is not None else 0
+
+        enc = count(self.encoder) + count(self.aggregator)
+        sim, aux = count(self.simulator), count(self.aux)
+        return {"encoder": enc, "simulator": sim, "aux": aux, "total": enc + sim + aux}

@@ -1,0 +1,1 @@
+"""Built-in peach plugins (scenes, encoders, simulators, ...), registered via entry points."""

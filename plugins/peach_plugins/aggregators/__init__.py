@@ -1,0 +1,1 @@
+"""Built-in context aggregators (entry-point group ``peach.aggregators``)."""

@@ -1,0 +1,1 @@
+"""Built-in auxiliary losses (entry-point group ``peach.aux_losses``)."""

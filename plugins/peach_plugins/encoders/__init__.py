@@ -1,0 +1,1 @@
+"""Built-in context encoders (entry-point group ``peach.encoders``)."""

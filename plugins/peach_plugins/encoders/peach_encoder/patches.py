@@ -1,0 +1,151 @@
+"""Space-time patches: farthest point sampling (FPS) of centres and chunked KNN neighbourhoods.
+
+Everything works on a batch of G independent clouds ``[G, N, F]`` of equal size.  Indices are
+int64 on the device of the points; no gradients flow through the selection.
+
+Order independence: FPS starts from the point nearest to the cloud's centroid (centroid in
+float64), not from index 0, so permuting the input points permutes the returned indices but
+selects the same points in the same order (barring exact distance ties).  KNN returns the
+neighbours sorted by distance, which likewise does not depend on the input order.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor
+
+try:
+    import fpsample
+except ImportError:  # the torch loop gives the same picks
+    fpsample = None
+
+# Elements of one [G, chunk, N] distance block in ``knn`` (16 Mi floats = 64 MB).
+KNN_MAX_ELEMENTS = 1 << 24
+
+
+def batched_gather(x: Tensor, idx: Tensor) -> Tensor:
+    """Per-cloud gather: ``x [G, N, *f]``, ``idx [G, *i]`` (values in [0, N)) -> ``[G, *i, *f]``."""
+    g, n = x.shape[:2]
+    feat = x.shape[2:]
+    offset = torch.arange(g, device=idx.device).view(g, *([1] * (idx.dim() - 1))) * n
+    flat = (idx + offset).reshape(-1)
+    return x.reshape(g * n, *feat).index_select(0, flat).reshape(*idx.shape, *feat)
+
+
+@torch.no_grad()
+def fps_start_index(points: Tensor) -> Tensor:
+    """Index of the point nearest to the centroid of each cloud: ``[G, N, F] -> [G]``."""
+    p = points.detach().double()
+    centroid = p.mean(dim=1, keepdim=True)
+    return (p - centroid).square().sum(-1).argmin(dim=1)
+
+
+@torch.no_grad()
+def _fps_torch(points: Tensor, n: int, start: Tensor) -> Tensor:
+    """Batched exact FPS, a Python loop over the n picks only: ``[G, N, F] -> [G, n]``."""
+    g, n_pts, _ = points.shape
+    out = torch.empty(g, n, dtype=torch.long, device=points.device)
+    min_d = torch.full((g, n_pts), float("inf"), dtype=points.dtype, device=points.device)
+    rows = torch.arange(g, device=points.device)
+    cur = start.to(device=points.device, dtype=torch.long)
+    for k in range(n):
+        out[:, k] = cur
+        d = (points - points[rows, cur].unsqueeze(1)).square().sum(-1)
+        torch.minimum(min_d, d, out=min_d)
+        cur = min_d.argmax(dim=1)
+    return out
+
+
+def _fps_fpsample(points: Tensor, n: int, start: Tensor) -> Tensor:
+    arr = points.detach().to("cpu", torch.float32).numpy()
+    starts = start.tolist()
+    idx = np.stack(
+        [fpsample.fps_sampling(arr[i], n, start_idx=int(starts[i])) for i in range(len(arr))]
+    )
+    return torch.from_numpy(idx.astype(np.int64)).to(points.device)
+
+
+@torch.no_grad()
+def farthest_point_sample(
+    points: Tensor, n: int, start: Tensor | None = None, backend: str = "auto"
+) -> Tensor:
+    """Exact FPS of ``n`` points per cloud: ``points [G, N, F] -> [G, n]`` int64.
+
+    ``start`` [G] is the first pick (default: nearest to the centroid, see module doc).
+    ``backend``: ``"fpsample"`` (numpy/Rust, one call per cloud; the default on CPU),
+    ``"torch"`` (batched loop over picks; the default on other devices) or ``"auto"``.
+    With fewer than ``n`` points, all points come first (FPS order) and then repeat cyclically.
+    """
+    if points.dim() != 3:
+        raise ValueError(f"points must be [G, N, F], got shape {tuple(points.shape)}")
+    g, n_pts, _ = points.shape
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n}")
+    if n_pts == 0:
+        raise ValueError("cannot sample from an empty point cloud")
+    if start is None:
+        start = fps_start_index(points)
+    m = min(n, n_pts)
+    if backend == "auto":
+        backend = "fpsample" if points.device.type == "cpu" and fpsample is not None else "torch"
+    if g == 0:
+        out = torch.empty(0, m, dtype=torch.long, device=points.device)
+    elif m == 1:
+        out = start.to(device=points.device, dtype=torch.long).view(g, 1)
+    elif backend == "fpsample":
+        if fpsample is None:
+            raise RuntimeError("backend 'fpsample' requested but fpsample is not installed")
+        out = _fps_fpsample(points, m, start)
+    elif backend == "torch":
+        out = _fps_torch(points, m, start)
+    else:
+        raise ValueError(f"unknown FPS backend {backend!r}")
+    if m < n:
+        out = out[:, torch.arange(n, device=out.device) % m]
+    return out
+
+
+@torch.no_grad()
+def knn(
+    query: Tensor, points: Tensor, k: int, max_elements: int = KNN_MAX_ELEMENTS
+) -> Tensor:
+    """Indices of the ``k`` nearest ``points`` of every query, nearest first.
+
+    ``query [G, M, F]``, ``points [G, N, F]`` -> ``[G, M, k]`` int64.  Exact Euclidean distances
+    (``torch.cdist`` without the matmul shortcut) over chunks of queries, so that one chunk's
+    distance block holds at most ``max_elements`` values.  With fewer than ``k`` points the
+    list repeats cyclically.
+    """
+    if query.dim() != 3 or points.dim() != 3 or query.shape[0] != points.shape[0]:
+        raise ValueError(
+            f"need query [G, M, F] and points [G, N, F], got {tuple(query.shape)}, "
+            f"{tuple(points.shape)}"
+        )
+    g, m, _ = query.shape
+    n_pts = points.shape[1]
+    if n_pts == 0:
+        raise ValueError("cannot search an empty point cloud")
+    kk = min(k, n_pts)
+    query, points = query.detach(), points.detach()
+    chunk = max(1, max_elements // max(1, g * n_pts))
+    out = []
+    for s in range(0, m, chunk):
+        d = torch.cdist(query[:, s : s + chunk], points, compute_mode="donot_use_mm_for_euclid_dist")
+        out.append(d.topk(kk, dim=-1, largest=False, sorted=True).indices)
+    idx = torch.cat(out, dim=1) if out else query.new_zeros(g, 0, kk, dtype=torch.long)
+    if kk < k:
+        idx = idx[..., torch.arange(k, device=idx.device) % kk]
+    return idx
+
+
+def build_patches(
+    points: Tensor, n_centres: int, patch_size: int, fps_backend: str = "auto"
+) -> tuple[Tensor, Tensor]:
+    """FPS centres and their KNN patches: ``[G, N, F] -> (centres [G, M], neighbours [G, M, k])``.
+
+    Both are indices into the N points; a centre is its own nearest neighbour.
+    """
+    centre_idx = farthest_point_sample(points, n_centres, backend=fps_backend)
+    centres = batched_gather(points.detach(), centre_idx)
+    return centre_idx, knn(centres, points, patch_size)

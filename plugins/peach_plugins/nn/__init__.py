@@ -1,0 +1,1 @@
+"""Shared neural-network building blocks for the built-in plugins."""

@@ -1,0 +1,1 @@
+"""Built-in scenes: data generators (FEM + sensing)."""

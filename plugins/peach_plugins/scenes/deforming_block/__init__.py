@@ -1,0 +1,76 @@
+"""Deforming Block (2D): a clamped trapezoid indented by a rigid circle; Poisson ratio per task.
+
+See docs/scenes/deforming_block.md for the physics, units and settled assumptions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from peach.fem.solver import ConvergenceError
+from peach.interfaces import Scene, ScenePreset
+from peach.sensing import Camera2D, observe_2d, sdf_targets_2d
+from peach_plugins.scenes.deforming_block.physics import simulate_block
+
+NU_RANGE = (-0.9, 0.49)
+# Two oblique cameras (left and right, above the block): one alone misses a whole side.
+CAMERAS = (
+    Camera2D(position=(-2.0, 2.2), look_at=(0.0, 0.7), fov_deg=70.0, n_rays=2048),
+    Camera2D(position=(2.0, 2.2), look_at=(0.0, 0.7), fov_deg=70.0, n_rays=2048),
+)
+SCENE_BOX = (np.array([-1.2, -0.1]), np.array([1.2, 1.9]))  # m, for uniform SDF queries
+NEAR_SIGMA = 0.02  # m, spread of near-surface SDF queries (~1/6 of an element)
+MAX_RETRIES = 5
+
+
+class DeformingBlock(Scene):
+    name = "deforming_block"
+    dim = 2
+    dt = 1.0  # quasi-static: one stored frame per unit of pseudo-time
+    param_names = ("poisson_ratio",)
+    param_ranges = {"poisson_ratio": NU_RANGE}
+    presets = {
+        # seconds, for tests: coarse 5x5 mesh and 12 frames
+        "tiny": ScenePreset(tasks={"train": 3, "val": 2, "test": 2}, trajectories_per_task=4,
+                            n_points=64, n_sdf_queries=32,
+                            options={"n_frames": 12, "nx": 5, "ny": 5}),
+        # the CPU benchmark scale: ~10 minutes with jobs=2 (docs/results/data_generation.md)
+        "small": ScenePreset(tasks={"train": 36, "val": 6, "test": 6}, trajectories_per_task=10,
+                             n_points=512, n_sdf_queries=256),
+        # the paper's counts
+        "paper": ScenePreset(tasks={"train": 600, "val": 100, "test": 100},
+                             trajectories_per_task=16, n_points=512, n_sdf_queries=256),
+    }
+
+    def sample_params(self, rng: np.random.Generator, split: str, preset: ScenePreset) -> np.ndarray:
+        return np.array([rng.uniform(*NU_RANGE)])
+
+    def generate_trajectory(self, params: np.ndarray, rng: np.random.Generator,
+                            preset: ScenePreset) -> dict[str, np.ndarray]:
+        opts = dict(preset.options)
+        for attempt in range(MAX_RETRIES):
+            try:
+                sim = simulate_block(float(params[0]), rng, n_frames=int(opts.get("n_frames", 52)),
+                                     nx=int(opts.get("nx", 9)), ny=int(opts.get("ny", 9)))
+                break
+            except ConvergenceError:
+                # a rare initial condition the solver cannot follow: draw another one
+                if attempt == MAX_RETRIES - 1:
+                    raise
+        pos = sim["mesh_pos"].astype(np.float64)
+        bodies = [(sim["block_boundary"], 0), (sim["collider_boundary"], 1)]
+        pc_pos, pc_type, pc_frames = observe_2d(pos, bodies, list(CAMERAS), preset.n_points,
+                                                every=2, rng=rng)
+        sdf_query, sdf_value = sdf_targets_2d(pos, sim["block_boundary"], pc_frames,
+                                              preset.n_sdf_queries, SCENE_BOX[0], SCENE_BOX[1],
+                                              NEAR_SIGMA, rng)
+        return {
+            "mesh_pos": sim["mesh_pos"],
+            "cells": sim["cells"],
+            "node_type": sim["node_type"],
+            "pc_pos": pc_pos,
+            "pc_type": pc_type,
+            "pc_frames": pc_frames,
+            "sdf_query": sdf_query,
+            "sdf_value": sdf_value,
+        }

@@ -1,0 +1,1 @@
+"""Built-in simulators (entry-point group ``peach.simulators``)."""

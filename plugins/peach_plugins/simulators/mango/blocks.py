@@ -1,0 +1,119 @@
+"""Building blocks of the MaNGO simulator: MLPs, the temporal conv block, the message-passing block.
+
+Node features are [M, T, W] (M = flattened batch nodes), edge features [E, T, W].
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from peach_plugins.simulators.mango.graph_ops import FlatGraph, gather, scatter_mean
+
+_ACTIVATIONS = {
+    "leaky_relu": nn.LeakyReLU,
+    "relu": nn.ReLU,
+    "gelu": nn.GELU,
+    "silu": nn.SiLU,
+    "tanh": nn.Tanh,
+}
+
+
+def make_activation(name: str) -> nn.Module:
+    try:
+        return _ACTIVATIONS[name]()
+    except KeyError:
+        raise ValueError(f"unknown activation {name!r}; choose one of {sorted(_ACTIVATIONS)}") from None
+
+
+def mlp_tail(width: int, out_dim: int, n_layers: int, activation: str) -> nn.Sequential:
+    """Everything after the first Linear of an ``n_layers``-Linear MLP: (act, Linear) repeated.
+
+    The hidden width is ``width``; the last Linear maps to ``out_dim``.  ``n_layers == 1`` gives an
+    empty tail (the MLP is its first Linear alone).
+    """
+    layers: list[nn.Module] = []
+    for i in range(n_layers - 1):
+        layers += [make_activation(activation), nn.Linear(width, out_dim if i == n_layers - 2 else width)]
+    return nn.Sequential(*layers)
+
+
+class MLP(nn.Module):
+    """``n_layers`` Linear layers (hidden width ``hidden``) with activations between them."""
+
+    def __init__(self, in_dim: int, hidden: int, out_dim: int, n_layers: int, activation: str) -> None:
+        super().__init__()
+        if n_layers < 1:
+            raise ValueError("an MLP needs at least one layer")
+        self.first = nn.Linear(in_dim, out_dim if n_layers == 1 else hidden)
+        self.tail = mlp_tail(hidden, out_dim, n_layers, activation)
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.tail(self.first(x))
+
+
+class TemporalConvBlock(nn.Module):
+    """Per-node 1D convolution over time with a residual: ``h + act(conv_t(h))``.
+
+    Zero padding of ``kernel_size // 2`` frames on both ends keeps T; nodes never mix.
+    """
+
+    def __init__(self, width: int, kernel_size: int = 7, activation: str = "leaky_relu") -> None:
+        super().__init__()
+        if kernel_size % 2 != 1:
+            raise ValueError(f"kernel_size must be odd to keep T, got {kernel_size}")
+        self.conv = nn.Conv1d(width, width, kernel_size, padding=kernel_size // 2)
+        self.act = make_activation(activation)
+
+    def forward(self, h: Tensor) -> Tensor:  # [M, T, W]
+        y = self.conv(h.transpose(1, 2)).transpose(1, 2)
+        return h + self.act(y)
+
+
+class MessagePassingBlock(nn.Module):
+    """``e' = LN(MLP_e([e, h_src, h_dst])) + e``;  ``h' = LN(MLP_v([h, mean_in(e')])) + h``.
+
+    The first Linear of each MLP acts on a concatenation; it is applied piecewise instead (the
+    same function): the sender/receiver parts are projected on the M nodes before the gather,
+    not on the E >> M edges after it, and no [E, T, 3W] concatenation is built.
+    """
+
+    def __init__(self, width: int, mlp_layers: int = 2, activation: str = "leaky_relu") -> None:
+        super().__init__()
+        if mlp_layers < 1:
+            raise ValueError("mlp_layers must be >= 1")
+        self.width = width
+        self.edge_in = nn.Linear(3 * width, width)  # acts on [e, h_src, h_dst]
+        self.edge_tail = mlp_tail(width, width, mlp_layers, activation)
+        self.edge_norm = nn.LayerNorm(width)
+        self.node_in = nn.Linear(2 * width, width)  # acts on [h, mean incoming e']
+        self.node_tail = mlp_tail(width, width, mlp_layers, activation)
+        self.node_norm = nn.LayerNorm(width)
+
+    def forward(self, h: Tensor, e: Tensor, graph: FlatGraph) -> tuple[Tensor, Tensor]:
+        W = self.width
+        w_e, w_src, w_dst = self.edge_in.weight.split(W, dim=1)
+        z = gather(F.linear(h, w_src, self.edge_in.bias), graph.src)  # [E, T, W]
+        z = z.add_(gather(F.linear(h, w_dst), graph.dst))
+        z = z.view(-1, W).addmm_(e.reshape(-1, W), w_e.t()).view_as(e)
+        e = self.edge_norm(self.edge_tail(z)) + e
+
+        agg = scatter_mean(e, graph.dst, graph.num_nodes, inv_count=graph.inv_in_degree)
+        w_h, w_agg = self.node_in.weight.split(W, dim=1)
+        y = torch.addmm(self.node_in.bias, h.reshape(-1, W), w_h.t())
+        y = y.addmm_(agg.view(-1, W), w_agg.t()).view_as(h)
+        h = self.node_norm(self.node_tail(y)) + h
+        return h, e
+
+
+class MangoBlock(nn.Module):
+    """One MaNGO layer: temporal conv per node, then one round of message passing."""
+
+    def __init__(self, width: int, kernel_size: int, mlp_layers: int, activation: str) -> None:
+        super().__init__()
+        self.temporal = TemporalConvBlock(width, kernel_size, activation)
+        self.spatial = MessagePassingBlock(width, mlp_layers, activation)
+
+    def forward(self, h: Tensor, e: Tensor, graph: FlatGraph) -> tuple[Tensor, Tensor]:
+        return self.spatial(self.temporal(h), e, graph)

@@ -1,0 +1,122 @@
+"""``MangoSimulator``: predicts a whole mesh trajectory in one forward pass (MaNGO).
+
+One static graph for the whole trajectory.  The input trajectory is x0 repeated over T for
+the deformable nodes, the known path for scripted colliders (type 2) and x0 for clamped nodes
+(type 1).  Node and edge features of every frame are encoded by one Linear each, refined by
+``n_blocks`` layers of (temporal conv per node, message passing per frame), and decoded to a
+displacement from x0 for every frame at once.
+
+Internal layout: nodes are flattened over the batch (M = B * N) and kept node-major,
+[M, T, W]; edges are the real edges only, [E', T, W].  Padded nodes and edges are dropped or
+ignored, so they never change the prediction of real nodes.
+"""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from torch import Tensor, nn
+from torch.utils.checkpoint import checkpoint
+
+from peach.data.batch import TargetBatch
+from peach.interfaces.simulator import Simulator
+from peach.interfaces.spec import ModelSpec
+from peach_plugins.simulators.mango.blocks import MLP, MangoBlock
+from peach_plugins.simulators.mango.features import EdgeEncoder, NodeEncoder
+from peach_plugins.simulators.mango.graph_ops import flatten_graph
+from peach_plugins.simulators.mango.time_embedding import SinusoidalTimeEmbedding
+
+RIGID = 3  # node type of rigid-body nodes (e.g. the trampoline ball)
+
+
+class MangoSimulator(Simulator):
+    """Trajectory-level graph network simulator conditioned on a task latent.
+
+    ``mlp_layers`` counts the Linear layers of every MLP (hidden width ``width``); each edge
+    and node MLP is followed by a LayerNorm and a residual.  ``checkpoint_blocks`` recomputes
+    each block in the backward pass (less memory, about one more forward of compute).
+    """
+
+    def __init__(
+        self,
+        spec: ModelSpec,
+        latent_dim: int,
+        width: int = 128,
+        n_blocks: int = 15,
+        mlp_layers: int = 2,
+        kernel_size: int = 7,
+        time_dim: int = 32,
+        activation: str = "leaky_relu",
+        checkpoint_blocks: bool = False,
+    ) -> None:
+        super().__init__(spec, latent_dim)
+        self.width = width
+        self.checkpoint_blocks = checkpoint_blocks
+        self.time_embedding = SinusoidalTimeEmbedding(time_dim, spec.n_frames)
+        self.node_encoder = NodeEncoder(
+            spec.n_node_types, latent_dim, spec.dim, spec.has_load, time_dim, width
+        )
+        self.edge_encoder = EdgeEncoder(spec.dim, time_dim, width)
+        self.blocks = nn.ModuleList(
+            MangoBlock(width, kernel_size, mlp_layers, activation) for _ in range(n_blocks)
+        )
+        self.decoder = MLP(width, width, spec.dim, mlp_layers, activation)
+
+    def rollout(self, target: TargetBatch, latent: Tensor | None) -> Tensor:
+        pos = target.mesh_pos
+        B, T, N, D = pos.shape
+        if D != self.spec.dim:
+            raise ValueError(f"mesh_pos has dimension {D}, the spec says {self.spec.dim}")
+        if self.latent_dim > 0:
+            if latent is None or latent.shape != (B, self.latent_dim):
+                got = None if latent is None else tuple(latent.shape)
+                raise ValueError(f"expected a latent of shape {(B, self.latent_dim)}, got {got}")
+            latent = latent.to(pos.dtype)
+        else:
+            latent = None
+
+        x0 = pos[:, :1]  # [B, 1, N, D]
+        traj = self.impose_known(x0.expand(B, T, N, D), target)  # input trajectory
+        traj = traj.transpose(1, 2).reshape(B * N, T, D)  # [M, T, D]
+        velocity = F.pad(traj[:, 1:] - traj[:, :-1], (0, 0, 1, 0))  # zero at t = 0
+        load = None
+        if self.spec.has_load:
+            if target.node_load is None:
+                raise ValueError("the spec has_load but target.node_load is None")
+            load = target.node_load.to(pos.dtype).transpose(1, 2).reshape(B * N, T, D)
+
+        graph = flatten_graph(target.edges, target.edge_mask, target.node_mask)
+        edge_type = target.edge_type.reshape(-1)[graph.kept]
+        temb = self.time_embedding(target.time).to(pos.dtype)  # [T, time_dim]
+
+        h = self.node_encoder(target.node_type, latent, velocity, load, temb)  # [M, T, W]
+        e = self.edge_encoder(traj, edge_type, graph, temb)  # [E', T, W]
+        use_ckpt = self.checkpoint_blocks and torch.is_grad_enabled()
+        for block in self.blocks:
+            if use_ckpt:
+                h, e = checkpoint(block, h, e, graph, use_reentrant=False)
+            else:
+                h, e = block(h, e, graph)
+
+        disp = self.decoder(h).view(B, N, T, D).transpose(1, 2)  # [B, T, N, D]
+        disp = self.constrain_displacement(disp, target)
+        return self.impose_known(x0 + disp, target)
+
+    @staticmethod
+    def constrain_displacement(disp: Tensor, target: TargetBatch) -> Tensor:
+        """Zero at t=0 and on padded nodes; rigid nodes (type 3) share one translation per sample.
+
+        Replacing every rigid node's displacement by the mean over the sample's rigid nodes is
+        the same as replacing its per-step increments by their mean (the mean is linear and the
+        displacement starts at zero), i.e. a translation-only rigid motion.
+        """
+        keep = torch.ones_like(disp[:1, :, :1, :1])
+        keep[:, 0] = 0
+        disp = disp * keep * target.node_mask[:, None, :, None].to(disp.dtype)
+        rigid = (target.node_type == RIGID) & target.node_mask  # [B, N]
+        if bool(rigid.any()):
+            r = rigid[:, None, :, None]  # [B, 1, N, 1]
+            count = rigid.sum(1).clamp_min(1).to(disp.dtype)[:, None, None, None]
+            mean = (disp * r.to(disp.dtype)).sum(2, keepdim=True) / count  # [B, T, 1, D]
+            disp = torch.where(r, mean, disp)
+        return disp
