@@ -10,6 +10,7 @@ from peach.fem import (
     Assembler,
     BandedCholesky,
     CircleContact,
+    IndentationProblem,
     NeoHookean,
     boundary_edges,
     disk_mesh,
@@ -187,3 +188,13 @@ def test_uniaxial_compression_lateral_strain(nu):
     right, left = np.isclose(nodes[:, 0], width / 2), np.isclose(nodes[:, 0], -width / 2)
     lateral = (x[right, 0] - x[left, 0]) / width - 1
     assert np.allclose(lateral, -nu * strain, rtol=2e-3, atol=0)
+
+
+def test_indentation_rejects_tunnelling_states():
+    nodes, cells = _mesh()
+    prob = IndentationProblem(nodes, cells, np.isclose(nodes[:, 1], 0), E_TEST, 0.3, radius=0.2)
+    u = np.zeros(prob.asm.n_free)
+    assert prob.energy(u, np.array([0.0, 1.25])) == 0.0  # no contact
+    assert np.isfinite(prob.energy(u, np.array([0.0, 1.17])))  # shallow penetration
+    assert np.isinf(prob.energy(u, np.array([0.0, 1.12])))  # penetration > radius / 4
+    assert np.isinf(prob.energy(u, np.array([0.0, 0.9])))  # centre inside the block

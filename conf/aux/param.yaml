@@ -1,3 +1,3 @@
 name: param
 losses:
-  param: {scale: 0.02}
+  param: {scale: 0.02, hidden: "${sizes.encoder_width}"}

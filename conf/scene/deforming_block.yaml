@@ -19,6 +19,8 @@ sizes:
     max_val_targets: 1
     max_test_targets: 1
     sdf_queries: 16
+    context_max: 2
+    test_context_sizes: [1, 2]
   small:
     latent_dim: 64
     encoder_width: 64
@@ -33,6 +35,8 @@ sizes:
     max_val_targets: 2
     max_test_targets: null
     sdf_queries: 128
+    context_max: 8
+    test_context_sizes: [1, 2, 3, 4, 5, 6, 7, 8]
   paper:
     latent_dim: 128
     encoder_width: 128
@@ -47,3 +51,5 @@ sizes:
     max_val_targets: null
     max_test_targets: null
     sdf_queries: 256
+    context_max: 8
+    test_context_sizes: [1, 2, 3, 4, 5, 6, 7, 8]

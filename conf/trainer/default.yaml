@@ -6,10 +6,10 @@ weight_decay: ${preset.weight_decay}
 lr_schedule: cosine                # cosine | constant
 grad_clip: 0.5                     # MaNGO's clipping
 context_min: 1                     # C ~ U{context_min..context_max} per training batch
-context_max: 8
+context_max: ${sizes.context_max}
 max_val_targets: ${sizes.max_val_targets}    # per val task (null: all)
 max_test_targets: ${sizes.max_test_targets}  # per test task (null: all)
-test_context_sizes: [1, 2, 3, 4, 5, 6, 7, 8]
+test_context_sizes: ${sizes.test_context_sizes}
 accelerator: cpu
 devices: 1
 precision: 32

@@ -42,9 +42,10 @@ def _main(cfg: DictConfig) -> float | None:
         if HydraConfig.get().mode.name == "MULTIRUN":
             raise  # the launcher records the failed job
         sys.exit(2)
-    c8 = metrics["test"]["rollout_mse"].get("8")
-    print(f"peach-train: {run_dir}: test rollout MSE (C=8) = {c8:.4g}")
-    return c8
+    mse = metrics["test"]["rollout_mse"]
+    c = max(mse, key=int)
+    print(f"peach-train: {run_dir}: test rollout MSE (C={c}) = {mse[c]:.4g}")
+    return mse[c]
 
 
 def main() -> None:

@@ -25,7 +25,7 @@ def collider_edges(
     if col.size == 0 or obj.size == 0:
         return np.zeros((2, 0), np.int64)
     d = np.linalg.norm(
-        mesh_pos[:, col, None, :] - mesh_pos[0, None, None, obj, :], axis=-1
+        mesh_pos[:, col, None, :] - mesh_pos[0, obj][None, None], axis=-1
     ).min(axis=0)  # [Nc, No]
     ci, oi = np.nonzero(d < radius)
     s, r = col[ci], obj[oi]

@@ -141,7 +141,8 @@ class IndentationProblem:
     ``nodes [N, 2]``, CCW ``cells [F, 3]``, ``fixed [N]`` bool.  ``h`` is the element size
     ``sqrt(2 * mean area)`` (the grid spacing of a structured mesh); the penalty stiffness is
     ``stiffness_factor * E / h``.  ``n_sub`` sub-intervals of 2 Gauss points per edge default
-    to a quadrature spacing whose sagitta on the circle stays below ``2e-4 h``.
+    to a quadrature spacing (on the longest reference edge) whose sagitta on the circle stays
+    below ``2e-4 h``.  ``rtol`` is the Newton tolerance relative to the internal/contact force.
     """
 
     def __init__(
@@ -171,14 +172,10 @@ class IndentationProblem:
         )
         self.radius = float(radius)
         self.asm = Assembler(len(self.nodes), self.cells, np.repeat(~np.asarray(fixed), 2))
-        self._cell_m, self._cell_v = (
-            self.asm.matrix_index(self.cells),
-            self.asm.vector_index(self.cells),
-        )
-        self._edge_m, self._edge_v = (
-            self.asm.matrix_index(self.edges),
-            self.asm.vector_index(self.edges),
-        )
+        # scatter positions of element and edge contributions, computed once
+        self._cell_m, self._cell_v = self.asm.matrix_index(cells), self.asm.vector_index(cells)
+        self._edge_m = self.asm.matrix_index(self.edges)
+        self._edge_v = self.asm.vector_index(self.edges)
         self.linear = BandedCholesky(self.asm.indptr, self.asm.indices, self.asm.n_free)
         self.rtol, self.max_iter = rtol, max_iter
         self.force_floor = 1e-12 * young * self.h
@@ -246,7 +243,7 @@ class IndentationProblem:
         is integrated with the trapezoidal rule over all (sub)steps.
 
         Returns ``positions [T, N, 2]``, ``min_J [T]``, ``max_penetration [T]`` (exact, over
-        edge segments), ``work``, ``stored_energy`` (final total potential) and
+        edge segments), ``work``, ``stored_energy`` (final elastic + penalty energy) and
         ``newton_iterations`` (total).
         """
         centers = np.asarray(centers, dtype=np.float64)

@@ -17,6 +17,8 @@ class AuxLoss(nn.Module, ABC):
     ``scale`` (from config) multiplies the loss in the total objective.  ``requires`` names
     what it needs from the encoder: ``"latent"`` (the aggregated latent) or ``"tokens"``
     (patch tokens with space-time positions); the trainer refuses incompatible pairs.
+    The trainer also passes the encoder's ``tau`` and ``token_dim`` attributes, when the
+    encoder has them and the constructor accepts them, so a head matches its encoder.
     """
 
     requires: str = "latent"

@@ -14,6 +14,8 @@ from peach.errors import ConfigError
 from peach.interfaces import EncoderOutput, ModelSpec, masked_rollout_mse
 from peach.registry import AGGREGATORS, AUX_LOSSES, ENCODERS, SIMULATORS
 
+ENCODER_FACTS = ("tau", "token_dim")
+
 
 class NonFiniteLossError(FloatingPointError):
     pass
@@ -67,8 +69,9 @@ class PeachModule(L.LightningModule):
                     f"aux loss {name!r} needs point-cloud patch tokens, but encoder "
                     f"{enc['name']!r} consumes {self.encoder.consumes!r}; use aux=none or aux=param"
                 )
-            extra = {"tau": getattr(self.encoder, "tau", None)}
-            extra = {k: v for k, v in extra.items() if v is not None}
+            # encoder facts an aux head must match (space-time scaling, token width)
+            extra = {k: getattr(self.encoder, k) for k in ENCODER_FACTS
+                     if getattr(self.encoder, k, None) is not None}
             self.aux[name] = cls(self.spec, latent_dim=d, **_accepted(cls, {**extra, **kw}))
         self.optim = optim
         self.detect_nan = detect_nan
@@ -108,7 +111,7 @@ class PeachModule(L.LightningModule):
         losses = self.losses(batch)
         if self.detect_nan and not torch.isfinite(losses["total"]):
             raise NonFiniteLossError(
-                f"non-finite training loss ({ {k: float(v) for k, v in losses.items()} }) at step "
+                f"non-finite training loss ({ {k: float(v.detach()) for k, v in losses.items()} }) at step "
                 f"{self.global_step}, batch of task ids {batch.task_id.tolist()}"
             )
         B = batch.task_id.numel()

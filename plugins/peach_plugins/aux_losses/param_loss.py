@@ -50,5 +50,3 @@ class ParamLoss(AuxLoss):
 
     def metrics(self) -> dict[str, float]:
         return {} if self._last is None else {"param_mse": float(self._last)}
-
-

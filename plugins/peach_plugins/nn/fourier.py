@@ -50,7 +50,8 @@ class FourierFeatures(nn.Module):
         self.n_frequencies = n_frequencies
         self.out_dim = in_dim * 2 * n_frequencies
         wl = geometric_wavelengths(n_frequencies, lambda_min, lambda_max)
-        self.register_buffer("wavelengths", wl.float(), persistent=False)
+        # float64, so that float64 inputs get exact phases; cast to the input dtype in forward
+        self.register_buffer("wavelengths", wl, persistent=False)
 
     def forward(self, x: Tensor) -> Tensor:
         if x.shape[-1] != self.in_dim:

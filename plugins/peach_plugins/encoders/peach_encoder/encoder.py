@@ -120,7 +120,9 @@ class PeachEncoder(ContextEncoder):
 
         st_dim = spec.dim + 1
         self.point_ff = FourierFeatures(st_dim, n_frequencies, lambda_min, lambda_max)
-        self.centre_ff = FourierFeatures(st_dim, n_frequencies, centre_lambda_min, centre_lambda_max)
+        self.centre_ff = FourierFeatures(
+            st_dim, n_frequencies, centre_lambda_min, centre_lambda_max
+        )
         in_dim = self.point_ff.out_dim + self.n_point_types
         self.tokenizer = PointMAETokenizer(in_dim, token_dim, tuple(tokenizer_widths))
         self.pos_embed = nn.Sequential(
@@ -147,11 +149,12 @@ class PeachEncoder(ContextEncoder):
         """Patch count M for a space-time cloud of ``n_points`` points."""
         return max(1, int(self.fps_ratio * n_points + 0.5))
 
-    def space_time_points(self, batch: TaskBatch) -> tuple[Tensor, Tensor, Tensor]:
+    def space_time_points(self, batch: TaskBatch) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """The (subsampled) space-time clouds of the real contexts.
 
-        Returns ``points [G, N, D+1]``, ``types [G, N]`` and ``rows [G]`` (indices into the
-        flattened ``B * C`` contexts) for the G contexts whose mask is True.
+        Returns ``points [G, N, D+1]`` (frame-major, N = K' * P'), ``types [G, N]``, the
+        scaled frame times ``[G, K']`` and ``rows [G]`` (indices into the flattened ``B * C``
+        contexts) for the G contexts whose mask is True.
         """
         ctx = batch.context
         pos, typ, time, mask = ctx.pc_pos, ctx.pc_type, ctx.pc_time, ctx.mask
@@ -174,15 +177,21 @@ class PeachEncoder(ContextEncoder):
             pos = batched_gather(frames, sub).reshape(g, k, ppf, d)
             typ = batched_gather(typ.reshape(g * k, p), sub).reshape(g, k, ppf)
             p = ppf
-        t = (time * self.tau)[:, :, None, None].expand(g, k, p, 1)
+        ftime = time * self.tau  # [G, K']
+        t = ftime[:, :, None, None].expand(g, k, p, 1)
         points = torch.cat([pos, t], dim=-1).reshape(g, k * p, d + 1)
-        return points, typ.reshape(g, k * p), rows
+        return points, typ.reshape(g, k * p), ftime, rows
 
-    def encode_points(self, points: Tensor, types: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    def encode_points(
+        self, points: Tensor, types: Tensor, frame_time: Tensor | None = None
+    ) -> tuple[Tensor, Tensor, Tensor]:
         """``points [G, N, D+1]``, ``types [G, N]`` -> (latents [G, d_r], tokens [G, M, d],
-        centres [G, M, D+1])."""
+        centres [G, M, D+1]).  ``frame_time [G, K']``, when the points are frame-major, only
+        speeds up the neighbour search."""
         m = self.n_tokens(points.shape[1])
-        centre_idx, nbr_idx = build_patches(points, m, self.patch_size, self.fps_backend)
+        centre_idx, nbr_idx = build_patches(
+            points, m, self.patch_size, self.fps_backend, frame_time
+        )
         centres = batched_gather(points, centre_idx)  # [G, M, D+1]
         rel = batched_gather(points, nbr_idx) - centres.unsqueeze(2)  # [G, M, k, D+1]
         onehot = F.one_hot(types.clamp(0, self.n_point_types - 1), self.n_point_types)
@@ -202,7 +211,7 @@ class PeachEncoder(ContextEncoder):
 
     def forward(self, batch: TaskBatch) -> EncoderOutput:
         b, c = batch.context.mask.shape
-        points, types, rows = self.space_time_points(batch)
+        points, types, frame_time, rows = self.space_time_points(batch)
         g, n, st = points.shape
         if g == 0:  # no real context at all: nothing to encode
             m = self.n_tokens(n)
@@ -212,7 +221,7 @@ class PeachEncoder(ContextEncoder):
                 tokens=z(b, c, m, self.token_dim),
                 token_pos=z(b, c, m, st),
             )
-        latents, tokens, centres = self.encode_points(points, types)
+        latents, tokens, centres = self.encode_points(points, types, frame_time)
         m = tokens.shape[1]
         return EncoderOutput(
             latents=_scatter_rows(latents, rows, b * c).reshape(b, c, self.latent_dim),

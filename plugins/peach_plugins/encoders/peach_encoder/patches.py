@@ -107,9 +107,7 @@ def farthest_point_sample(
 
 
 @torch.no_grad()
-def knn(
-    query: Tensor, points: Tensor, k: int, max_elements: int = KNN_MAX_ELEMENTS
-) -> Tensor:
+def knn(query: Tensor, points: Tensor, k: int, max_elements: int = KNN_MAX_ELEMENTS) -> Tensor:
     """Indices of the ``k`` nearest ``points`` of every query, nearest first.
 
     ``query [G, M, F]``, ``points [G, N, F]`` -> ``[G, M, k]`` int64.  Exact Euclidean distances
@@ -131,7 +129,9 @@ def knn(
     chunk = max(1, max_elements // max(1, g * n_pts))
     out = []
     for s in range(0, m, chunk):
-        d = torch.cdist(query[:, s : s + chunk], points, compute_mode="donot_use_mm_for_euclid_dist")
+        d = torch.cdist(
+            query[:, s : s + chunk], points, compute_mode="donot_use_mm_for_euclid_dist"
+        )
         out.append(d.topk(kk, dim=-1, largest=False, sorted=True).indices)
     idx = torch.cat(out, dim=1) if out else query.new_zeros(g, 0, kk, dtype=torch.long)
     if kk < k:
@@ -139,13 +139,90 @@ def knn(
     return idx
 
 
+@torch.no_grad()
+def knn_framewise(
+    query: Tensor,
+    query_frame: Tensor,
+    points: Tensor,
+    frame_time: Tensor,
+    k: int,
+    max_elements: int = KNN_MAX_ELEMENTS,
+) -> Tensor:
+    """Exact KNN (same result as ``knn``) for frame-major space-time clouds, searching nearby
+    frames first.
+
+    ``points [G, K*P, F]`` holds frame f at rows ``f*P:(f+1)*P``, and the last coordinate of
+    every point of frame f is ``frame_time[g, f]``.  ``query [G, M, F]`` with ``query_frame
+    [G, M]`` (the frame a query lies in; it only chooses where to search first).  Queries are
+    taken in frame order, about one frame's worth per chunk; a chunk searches the contiguous
+    frames its queries lie in (union over the G clouds).  A query whose k-th distance exceeds
+    the time gap to the nearest unsearched frame (a lower bound on the distance to any point
+    there) is searched again over all points, so the result is exact for any time scaling;
+    with well separated frames (PEACH's tau = 16) that fallback is rare.
+    """
+    g, m, _ = query.shape
+    n_frames = frame_time.shape[1]
+    n_pts = points.shape[1]
+    p = n_pts // max(1, n_frames)
+    if n_frames == 0 or p * n_frames != n_pts:
+        raise ValueError(f"{n_pts} points do not split into {n_frames} frames")
+    kk = min(k, n_pts)
+    query, points = query.detach(), points.detach()
+    times = frame_time.detach().to(query.dtype)
+    order = query_frame.argsort(dim=1, stable=True)
+    qs, fs = batched_gather(query, order), batched_gather(query_frame, order)
+    chunk = max(1, min(-(-m // n_frames), max_elements // max(1, 4 * g * p)))
+    frame_ids = torch.arange(n_frames, device=query.device)
+    parts, bads = [], []
+    for s in range(0, m, chunk):
+        q, fr = qs[:, s : s + chunk], fs[:, s : s + chunk]
+        lo, hi = int(fr.min()), int(fr.max())
+        cand = points[:, lo * p : (hi + 1) * p]
+        kc = min(kk, cand.shape[1])
+        d = torch.cdist(q, cand, compute_mode="donot_use_mm_for_euclid_dist")
+        dist, idx = d.topk(kc, dim=-1, largest=False, sorted=True)
+        idx = idx + lo * p
+        unsearched = (frame_ids < lo) | (frame_ids > hi)  # [K]
+        if kc < kk:  # too few candidates: search everything for this chunk
+            idx = knn(q, points, kk, max_elements)
+            bad = torch.zeros(q.shape[:2], dtype=torch.bool, device=q.device)
+        elif bool(unsearched.any()):
+            gap = (times[:, None, :] - q[..., -1:]).abs()  # [G, c, K]
+            gap = gap.masked_fill(~unsearched, float("inf")).amin(dim=-1)
+            bad = dist[..., -1] > gap
+        else:
+            bad = torch.zeros(q.shape[:2], dtype=torch.bool, device=q.device)
+        parts.append(idx)
+        bads.append(bad)
+    out = torch.cat(parts, dim=1)  # [G, M, kk] in frame order
+    bad = torch.cat(bads, dim=1)  # [G, M]
+    n_bad = int(bad.sum(dim=1).max())
+    if n_bad > 0:  # exact search over all points for the unresolved queries (padded per cloud)
+        sel = bad.to(torch.int8).argsort(dim=1, descending=True, stable=True)[:, :n_bad]
+        full = knn(batched_gather(qs, sel), points, kk, max_elements)  # exact for any query
+        out = out.scatter(1, sel.unsqueeze(-1).expand_as(full), full)
+    res = torch.empty_like(out).scatter_(1, order.unsqueeze(-1).expand_as(out), out)
+    if kk < k:
+        res = res[..., torch.arange(k, device=res.device) % kk]
+    return res
+
+
 def build_patches(
-    points: Tensor, n_centres: int, patch_size: int, fps_backend: str = "auto"
+    points: Tensor,
+    n_centres: int,
+    patch_size: int,
+    fps_backend: str = "auto",
+    frame_time: Tensor | None = None,
 ) -> tuple[Tensor, Tensor]:
     """FPS centres and their KNN patches: ``[G, N, F] -> (centres [G, M], neighbours [G, M, k])``.
 
-    Both are indices into the N points; a centre is its own nearest neighbour.
+    Both are indices into the N points; a centre is its own nearest neighbour.  With
+    ``frame_time [G, K]`` the points are taken as frame-major space-time clouds and the
+    neighbour search uses ``knn_framewise`` (same result, less work).
     """
     centre_idx = farthest_point_sample(points, n_centres, backend=fps_backend)
     centres = batched_gather(points.detach(), centre_idx)
-    return centre_idx, knn(centres, points, patch_size)
+    if frame_time is None:
+        return centre_idx, knn(centres, points, patch_size)
+    p = points.shape[1] // frame_time.shape[1]
+    return centre_idx, knn_framewise(centres, centre_idx // p, points, frame_time, patch_size)

@@ -10,9 +10,9 @@ Settled modelling choices (SI units, plane stress, per unit thickness):
   top edge (so that it presses the top surface, not a corner); it starts touching the top
   edge (frame 0 is the undeformed state, zero force) and moves straight down at constant
   speed, 0.25 m / (n_frames - 1) per frame, so the final indentation is 25 % of the height.
-* Contact: frictionless penalty, stiffness 3e4 E / h (h = 0.125 m element size): with 1e4 E / h
-  the penetration reached 1.4e-3 h for small colliders on auxetic blocks, with 3e4 it stays
-  below 7e-4 h (60 sampled trajectories), at the same cost.
+* Contact: frictionless penalty, stiffness 3e4 E / h (h ~ 0.125 m element size): with
+  1e4 E / h the penetration reached 1.4e-3 h for small colliders on auxetic blocks, with 3e4
+  it stayed below 7.1e-4 h (80 sampled trajectories), at the same cost.
 * Material: compressible neo-Hookean (see :mod:`peach.fem.neohookean`), whose small-strain
   limit is linear plane-stress elasticity with Poisson ratio ``nu``.
 """
@@ -66,9 +66,7 @@ def simulate_block(
     nb = len(nodes)
     collider_pos = centers[:, None, :] + ring[None]  # rigid translation
     mesh_pos = np.concatenate([result["positions"], collider_pos], axis=1)
-    node_type = np.concatenate(
-        [clamped.astype(np.int8), np.full(len(ring), 2, dtype=np.int8)]
-    )
+    node_type = np.concatenate([clamped.astype(np.int8), np.full(len(ring), 2, dtype=np.int8)])
     k = np.arange(1, N_COLLIDER_BOUNDARY + 1)
     collider_boundary = nb + np.stack([k, k % N_COLLIDER_BOUNDARY + 1], axis=1)
     return {

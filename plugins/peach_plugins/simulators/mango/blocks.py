@@ -9,7 +9,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
-from peach_plugins.simulators.mango.graph_ops import FlatGraph, gather, scatter_mean
+from peach_plugins.simulators.mango.graph_ops import FlatGraph, gather_pair_sum, scatter_mean
 
 _ACTIVATIONS = {
     "leaky_relu": nn.LeakyReLU,
@@ -20,22 +20,25 @@ _ACTIVATIONS = {
 }
 
 
-def make_activation(name: str) -> nn.Module:
-    try:
-        return _ACTIVATIONS[name]()
-    except KeyError:
-        raise ValueError(f"unknown activation {name!r}; choose one of {sorted(_ACTIVATIONS)}") from None
+def make_activation(name: str, inplace: bool = False) -> nn.Module:
+    """An activation module; ``inplace`` is honoured where autograd allows it (ReLU family)."""
+    if name not in _ACTIVATIONS:
+        raise ValueError(f"unknown activation {name!r}; choose one of {sorted(_ACTIVATIONS)}")
+    if name in ("leaky_relu", "relu"):
+        return _ACTIVATIONS[name](inplace=inplace)
+    return _ACTIVATIONS[name]()
 
 
 def mlp_tail(width: int, out_dim: int, n_layers: int, activation: str) -> nn.Sequential:
     """Everything after the first Linear of an ``n_layers``-Linear MLP: (act, Linear) repeated.
 
     The hidden width is ``width``; the last Linear maps to ``out_dim``.  ``n_layers == 1`` gives an
-    empty tail (the MLP is its first Linear alone).
+    empty tail (the MLP is its first Linear alone).  Every activation follows a Linear, whose
+    output autograd does not keep, so ReLU-type activations run in place.
     """
     layers: list[nn.Module] = []
     for i in range(n_layers - 1):
-        layers += [make_activation(activation), nn.Linear(width, out_dim if i == n_layers - 2 else width)]
+        layers += [make_activation(activation, inplace=True), nn.Linear(width, out_dim if i == n_layers - 2 else width)]
     return nn.Sequential(*layers)
 
 
@@ -94,16 +97,17 @@ class MessagePassingBlock(nn.Module):
     def forward(self, h: Tensor, e: Tensor, graph: FlatGraph) -> tuple[Tensor, Tensor]:
         W = self.width
         w_e, w_src, w_dst = self.edge_in.weight.split(W, dim=1)
-        z = gather(F.linear(h, w_src, self.edge_in.bias), graph.src)  # [E, T, W]
-        z = z.add_(gather(F.linear(h, w_dst), graph.dst))
-        z = z.view(-1, W).addmm_(e.reshape(-1, W), w_e.t()).view_as(e)
-        e = self.edge_norm(self.edge_tail(z)) + e
+        # [e, h_src, h_dst] @ W^T = e @ W_e^T + (h @ W_src^T)[src] + (h @ W_dst^T)[dst]
+        pair = gather_pair_sum(F.linear(h, w_src, self.edge_in.bias), F.linear(h, w_dst), graph)
+        z = torch.mm(e.reshape(-1, W), w_e.t()).add_(pair.view(-1, W))  # [E' * T, W]
+        # residual added in place: LayerNorm's backward does not need its output
+        e = self.edge_norm(self.edge_tail(z)).add_(e.view(-1, W)).view_as(e)
 
         agg = scatter_mean(e, graph.dst, graph.num_nodes, inv_count=graph.inv_in_degree)
         w_h, w_agg = self.node_in.weight.split(W, dim=1)
         y = torch.addmm(self.node_in.bias, h.reshape(-1, W), w_h.t())
-        y = y.addmm_(agg.view(-1, W), w_agg.t()).view_as(h)
-        h = self.node_norm(self.node_tail(y)) + h
+        y = y.addmm_(agg.view(-1, W), w_agg.t())  # [M * T, W]
+        h = self.node_norm(self.node_tail(y)).add_(h.view(-1, W)).view_as(h)
         return h, e
 
 

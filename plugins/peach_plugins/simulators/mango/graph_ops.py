@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import Tensor
 
 
@@ -23,6 +24,7 @@ class FlatGraph:
     kept: Tensor  # [E'] long, position of each kept edge in the flattened [B * E] edge list
     num_nodes: int  # M = B * N
     inv_in_degree: Tensor  # [M] 1 / (number of kept incoming edges), 0 for nodes with none
+    pair_index: Tensor  # [E', 2] long: (src, dst + M), rows into a stacked [2M, ...] table
 
     @property
     def num_edges(self) -> int:
@@ -48,12 +50,25 @@ def flatten_graph(edges: Tensor, edge_mask: Tensor, node_mask: Tensor) -> FlatGr
     M = B * N
     deg = torch.zeros(M, device=edges.device).index_add_(0, dst, torch.ones_like(dst, dtype=torch.float))
     inv = torch.where(deg > 0, 1.0 / deg.clamp_min(1.0), torch.zeros_like(deg))
-    return FlatGraph(src=src, dst=dst, kept=kept, num_nodes=M, inv_in_degree=inv)
+    pair = torch.stack([src, dst + M], dim=1)
+    return FlatGraph(src=src, dst=dst, kept=kept, num_nodes=M, inv_in_degree=inv, pair_index=pair)
 
 
 def gather(x: Tensor, index: Tensor) -> Tensor:
     """Rows of ``x`` [M, ...] at ``index`` [E] -> [E, ...] (backward is an index_add)."""
     return x.index_select(0, index)
+
+
+def gather_pair_sum(x_src: Tensor, x_dst: Tensor, graph: FlatGraph) -> Tensor:
+    """``x_src[src] + x_dst[dst]`` for every edge: [M, *F] twice -> [E', *F], in one fused pass.
+
+    Uses ``embedding_bag`` (mode "sum") over the stacked [2M, prod(F)] table, which writes the
+    [E', F] result once and scatters its gradient once, instead of two gathers and an add.
+    """
+    feat = x_src.shape[1:]
+    table = torch.cat([x_src, x_dst], dim=0).reshape(2 * graph.num_nodes, -1)
+    out = F.embedding_bag(graph.pair_index, table, mode="sum")
+    return out.view(graph.num_edges, *feat)
 
 
 def scatter_sum(values: Tensor, index: Tensor, num_nodes: int, mask: Tensor | None = None) -> Tensor:

@@ -1,0 +1,124 @@
+"""peach-train end to end on the tiny preset of the real generator and models."""
+
+import json
+import shutil
+
+import h5py
+import pytest
+import torch
+from conftest import run_cli
+
+from peach.data.dataset import EpisodeDataset, TaskStore, collate, eval_episodes
+from peach.data.normalize import compute_stats
+from peach.interfaces import ModelSpec
+from peach.training.module import NonFiniteLossError, PeachModule
+
+TINY = ["preset=tiny", "trainer.progress=false"]
+
+
+def _train(data, run_dir, *extra, check=True):
+    return run_cli("peach-train", *TINY, f"data_dir={data}", f"hydra.run.dir={run_dir}",
+                   "logger=csv", *extra, check=check)
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tiny_data, tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("run")
+    _train(tiny_data, run_dir, "seed=3")
+    return run_dir
+
+
+def test_run_writes_the_contract(tiny_run):
+    m = json.loads((tiny_run / "metrics.json").read_text())
+    for key in ("scene", "method", "encoder", "aggregator", "simulator", "aux", "seed", "preset",
+                "n_params", "train", "test", "speed"):
+        assert key in m
+    assert (m["scene"], m["method"], m["encoder"], m["simulator"], m["aux"], m["seed"]) == (
+        "deforming_block", "peach", "peach", "mango", "both", 3)
+    assert set(m["n_params"]) == {"encoder", "simulator", "aux", "total"}
+    assert m["n_params"]["total"] == sum(m["n_params"][k] for k in ("encoder", "simulator", "aux"))
+    assert m["train"]["steps"] == 4 and m["train"]["wall_s"] > 0
+    assert set(m["test"]["rollout_mse"]) == {"1", "2"}
+    assert all(v > 0 for v in m["test"]["rollout_mse"].values())
+    assert len(m["test"]["rollout_mse_per_step"]) == 11  # tiny: 12 frames, frame 0 is given
+    assert m["test"]["param_mse"] is not None
+    assert set(m["speed"]["encode_ms"]) == {"1", "2"} and m["speed"]["device"] == "cpu"
+    assert "encoder:" in (tiny_run / "config.yaml").read_text()
+    assert list((tiny_run / "csv").glob("**/metrics.csv"))
+    ckpt = torch.load(tiny_run / "checkpoints" / "best.ckpt", weights_only=True)
+    assert "state_dict" in ckpt and "hyper_parameters" in ckpt
+
+
+def test_same_seed_same_metrics(tiny_data, tiny_run, tmp_path):
+    _train(tiny_data, tmp_path, "seed=3")
+    a = json.loads((tiny_run / "metrics.json").read_text())["test"]
+    b = json.loads((tmp_path / "metrics.json").read_text())["test"]
+    assert a == b
+
+
+def test_resume_from_checkpoint(tiny_data, tiny_run, tmp_path):
+    shutil.copytree(tiny_run / "checkpoints", tmp_path / "checkpoints")
+    _train(tiny_data, tmp_path, "seed=3", "trainer.max_steps=6",
+           f"ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}")
+    assert json.loads((tmp_path / "metrics.json").read_text())["train"]["steps"] == 6
+
+
+def test_sweep_runs_every_job_with_wandb_offline(tiny_data, tmp_path):
+    p = run_cli("peach-train", "-m", *TINY, f"data_dir={tiny_data}", "aux=none,param",
+                "seed=0,1", f"hydra.sweep.dir={tmp_path}")
+    metrics = sorted(tmp_path.glob("*/metrics.json"))
+    assert len(metrics) == 4, p.stdout[-2000:]
+    combos = {(json.loads(m.read_text())["aux"], json.loads(m.read_text())["seed"]) for m in metrics}
+    assert combos == {("none", 0), ("none", 1), ("param", 0), ("param", 1)}
+    for m in metrics:  # each job has its config, checkpoint and an offline wandb run
+        d = m.parent
+        assert (d / "config.yaml").exists() and (d / "checkpoints" / "best.ckpt").exists()
+        assert list((d / "wandb").glob("offline-run-*"))
+
+
+def test_no_context_method(tiny_data, tmp_path):
+    _train(tiny_data, tmp_path, "method=no_context")
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["encoder"] == "none" and m["n_params"]["encoder"] == 0
+    assert m["test"]["param_mse"] is None
+
+
+@pytest.mark.parametrize("args,expect", [
+    (["encoder=nope"], "peach"),
+    (["method=no_context", "aux=param"], "needs a latent"),
+    (["trainer.context_max=4"], "only 4"),
+])
+def test_bad_config_is_refused(tiny_data, tmp_path, args, expect):
+    p = _train(tiny_data, tmp_path, *args, check=False)
+    assert p.returncode != 0
+    assert expect in p.stdout + p.stderr
+    assert not (tmp_path / "metrics.json").exists()
+
+
+def test_dataset_of_another_scene_is_refused(tiny_data, tmp_path):
+    d = tmp_path / "data"
+    shutil.copytree(tiny_data, d)
+    with h5py.File(d / "deforming_block" / "tiny" / "train.h5", "a") as f:
+        f.attrs["scene"] = "bending_beam"
+    p = _train(d, tmp_path / "run", check=False)
+    assert p.returncode != 0
+    assert "bending_beam" in p.stderr and "deforming_block" in p.stderr
+
+
+def test_nan_loss_names_step_and_tasks(tiny_data):
+    store = TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5")
+    stats = compute_stats(store)
+    ds = EpisodeDataset(store, stats)
+    rec = store.traj(0, 0)
+    spec = ModelSpec(dim=2, n_params=1, n_frames=rec["mesh_pos"].shape[0],
+                     n_observed=rec["pc_pos"].shape[0], n_points=rec["pc_pos"].shape[1],
+                     latent_dim=8)
+    model = PeachModule(
+        model_cfg={"encoder": {"name": "none"}, "aggregator": {"name": "mean"},
+                   "simulator": {"name": "mango", "hparams": {"width": 8, "n_blocks": 1}}},
+        spec=spec.__dict__, stats=stats.to_dict(),
+        optim={"lr": 1e-3, "weight_decay": 0.0, "max_steps": 1})
+    batch = collate([ds[e] for e in eval_episodes(store, 1, 1, 1)[:2]])
+    batch.target.mesh_pos[:, 3] = float("nan")
+    with pytest.raises(NonFiniteLossError, match=r"step 0, batch of task ids \[0, 1\]"):
+        model.training_step(batch, 0)
