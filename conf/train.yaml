@@ -25,8 +25,6 @@ num_threads: 1            # torch intra-op threads (1 was fastest on the 2-core 
 # The scene's per-preset model sizes; encoder/simulator configs read from here.
 sizes: ${scene.sizes.${preset.name}}
 
-run_dir: ${hydra:runtime.output_dir}
-
 hydra:
   run:
     dir: runs/${experiment_name}/${scene.name}/${hydra:runtime.choices.method}_aux-${hydra:runtime.choices.aux}_seed${seed}

@@ -28,3 +28,14 @@ def tiny_data(tmp_path_factory) -> Path:
     run_cli("peach-data", "scene=deforming_block", "preset=tiny", f"data_dir={d}", "jobs=2",
             "progress=false")
     return d
+
+
+@pytest.fixture(autouse=True)
+def _one_torch_thread():
+    """One intra-op thread: on a shared 2-core machine two threads run many times slower."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from peach_plugins.scenes.deforming_block.physics import INDENTATION, simulate_block
 
 SEED = 7

@@ -16,6 +16,8 @@ try:
 except ImportError:  # not installed: use the source tree
     sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
 
+from peach.data.random_batch import random_task_batch
+from peach.interfaces.spec import ModelSpec
 from peach_plugins.aggregators.max_aggregator import MaxAggregator
 from peach_plugins.aggregators.mean_aggregator import MeanAggregator
 from peach_plugins.aggregators.softmax_aggregator import SoftmaxAggregator
@@ -31,9 +33,6 @@ from peach_plugins.encoders.peach_encoder.patches import (
     knn_framewise,
 )
 from peach_plugins.nn.fourier import FourierFeatures, geometric_wavelengths
-
-from peach.data.random_batch import random_task_batch
-from peach.interfaces.spec import ModelSpec
 
 SPEC = ModelSpec(dim=2, n_params=3, n_frames=10, n_observed=6, n_points=64, latent_dim=32)
 SMALL = dict(token_dim=32, tokenizer_widths=(16, 32, 32), n_frequencies=4)
@@ -90,6 +89,18 @@ def test_gradients_reach_all_parameters():
             assert torch.isfinite(p.grad).all(), name
             if p.dim() >= 2:  # every weight matrix gets a signal
                 assert p.grad.abs().sum() > 0, name
+
+
+def test_fps_backends_give_the_same_encoding():
+    batch = _batch()
+    outs = []
+    for backend in ("fpsample", "torch"):
+        enc, _, _ = _models(points_per_frame=40, fps_backend=backend)
+        enc.eval()
+        with torch.no_grad():
+            outs.append(enc(batch))
+    torch.testing.assert_close(outs[0].latents, outs[1].latents)
+    torch.testing.assert_close(outs[0].token_pos, outs[1].token_pos)
 
 
 def test_no_context_encoder():

@@ -81,7 +81,7 @@ class Episode:
 class EpisodeDataset(Dataset):
     """Turns an ``Episode`` into normalised tensors (see ``collate``)."""
 
-    def __init__(self, store: TaskStore, stats: Stats, collider_radius: float = 2.0,
+    def __init__(self, store: TaskStore, stats: Stats, collider_radius: float = 1.0,
                  with_sdf: bool = True, with_mesh_context: bool = False) -> None:
         self.store, self.stats = store, stats
         self.collider_radius = collider_radius  # in median mesh-edge lengths

@@ -57,9 +57,11 @@ def model_spec(cfg: DictConfig, store: TaskStore) -> ModelSpec:
 
 
 def model_config(cfg: DictConfig) -> dict:
-    c = OmegaConf.to_container(cfg, resolve=True)
-    return {"encoder": c["encoder"], "aggregator": c["aggregator"], "simulator": c["simulator"],
-            "aux": c["aux"]["losses"]}
+    def plain(node):
+        return OmegaConf.to_container(node, resolve=True)
+
+    return {"encoder": plain(cfg.encoder), "aggregator": plain(cfg.aggregator),
+            "simulator": plain(cfg.simulator), "aux": plain(cfg.aux.losses)}
 
 
 def _loggers(cfg: DictConfig, run_dir: Path, tags: dict):

@@ -34,8 +34,8 @@ class DeformingBlock(Scene):
         "tiny": ScenePreset(tasks={"train": 3, "val": 2, "test": 2}, trajectories_per_task=4,
                             n_points=64, n_sdf_queries=32,
                             options={"n_frames": 12, "nx": 5, "ny": 5}),
-        # the CPU benchmark scale: ~10 minutes with jobs=2 (docs/results/data_generation.md)
-        "small": ScenePreset(tasks={"train": 36, "val": 6, "test": 6}, trajectories_per_task=10,
+        # the CPU benchmark scale: a few minutes with jobs=2 (docs/results/data_generation.md)
+        "small": ScenePreset(tasks={"train": 96, "val": 12, "test": 12}, trajectories_per_task=16,
                              n_points=512, n_sdf_queries=256),
         # the paper's counts
         "paper": ScenePreset(tasks={"train": 600, "val": 100, "test": 100},

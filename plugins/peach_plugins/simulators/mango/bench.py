@@ -17,7 +17,9 @@ from peach.interfaces.spec import ModelSpec
 from peach_plugins.simulators.mango.simulator import MangoSimulator
 
 
-def block_scene(n_frames: int = 52, grid: int = 9, n_collider: int = 16, seed: int = 0) -> TargetBatch:
+def block_scene(
+    n_frames: int = 52, grid: int = 9, n_collider: int = 16, seed: int = 0
+) -> TargetBatch:
     g = torch.Generator().manual_seed(seed)
     T = n_frames
     ij = torch.stack(torch.meshgrid(torch.arange(grid), torch.arange(grid), indexing="ij"), -1)
@@ -62,14 +64,25 @@ def block_scene(n_frames: int = 52, grid: int = 9, n_collider: int = 16, seed: i
     )
 
 
-def time_fwd_bwd(sim: MangoSimulator, target: TargetBatch, latent: torch.Tensor, reps: int, warmup: int = 1) -> float:
-    for _ in range(warmup):
-        sim.training_loss(target, latent).backward()
-    t0 = time.perf_counter()
-    for _ in range(reps):
+def time_fwd_bwd(
+    sim: MangoSimulator, target: TargetBatch, latent: torch.Tensor, reps: int, bf16: bool = False
+) -> float:
+    """Best-of-``reps`` seconds of one forward+backward (after one warm-up); the minimum is the
+    least disturbed by other processes on a shared machine."""
+
+    def step() -> None:
         sim.zero_grad(set_to_none=True)
-        sim.training_loss(target, latent).backward()
-    return (time.perf_counter() - t0) / reps
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=bf16):
+            loss = sim.training_loss(target, latent)
+        loss.backward()
+
+    step()
+    best = float("inf")
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        step()
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def main() -> None:
@@ -77,7 +90,9 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--sizes", nargs="+", default=["128x15", "64x5", "48x4", "32x3"])
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--mlp-layers", type=int, default=2)
     ap.add_argument("--checkpoint", action="store_true")
+    ap.add_argument("--bf16", action="store_true", help="CPU autocast to bfloat16")
     args = ap.parse_args()
     target = block_scene()
     spec = ModelSpec(dim=2, n_params=1, n_frames=52, n_observed=26, n_points=512, latent_dim=128)
@@ -86,12 +101,20 @@ def main() -> None:
     for size in args.sizes:
         width, n_blocks = (int(v) for v in size.split("x"))
         torch.manual_seed(0)
-        sim = MangoSimulator(spec, 128, width=width, n_blocks=n_blocks, checkpoint_blocks=args.checkpoint)
+        sim = MangoSimulator(
+            spec,
+            128,
+            width=width,
+            n_blocks=n_blocks,
+            mlp_layers=args.mlp_layers,
+            checkpoint_blocks=args.checkpoint,
+        )
         n_par = sum(p.numel() for p in sim.parameters())
         row = [f"width {width:4d} blocks {n_blocks:3d} params {n_par / 1e6:6.3f}M"]
         for th in args.threads:
             torch.set_num_threads(th)
-            row.append(f"{th} thr {time_fwd_bwd(sim, target, latent, args.reps) * 1e3:8.1f} ms")
+            ms = time_fwd_bwd(sim, target, latent, args.reps, args.bf16) * 1e3
+            row.append(f"{th} thr {ms:8.1f} ms")
         print(" | ".join(row), flush=True)
 
 

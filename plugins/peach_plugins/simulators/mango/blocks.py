@@ -38,14 +38,19 @@ def mlp_tail(width: int, out_dim: int, n_layers: int, activation: str) -> nn.Seq
     """
     layers: list[nn.Module] = []
     for i in range(n_layers - 1):
-        layers += [make_activation(activation, inplace=True), nn.Linear(width, out_dim if i == n_layers - 2 else width)]
+        layers += [
+            make_activation(activation, inplace=True),
+            nn.Linear(width, out_dim if i == n_layers - 2 else width),
+        ]
     return nn.Sequential(*layers)
 
 
 class MLP(nn.Module):
     """``n_layers`` Linear layers (hidden width ``hidden``) with activations between them."""
 
-    def __init__(self, in_dim: int, hidden: int, out_dim: int, n_layers: int, activation: str) -> None:
+    def __init__(
+        self, in_dim: int, hidden: int, out_dim: int, n_layers: int, activation: str
+    ) -> None:
         super().__init__()
         if n_layers < 1:
             raise ValueError("an MLP needs at least one layer")
@@ -101,13 +106,13 @@ class MessagePassingBlock(nn.Module):
         pair = gather_pair_sum(F.linear(h, w_src, self.edge_in.bias), F.linear(h, w_dst), graph)
         z = torch.mm(e.reshape(-1, W), w_e.t()).add_(pair.view(-1, W))  # [E' * T, W]
         # residual added in place: LayerNorm's backward does not need its output
-        e = self.edge_norm(self.edge_tail(z)).add_(e.view(-1, W)).view_as(e)
+        e = self.edge_norm(self.edge_tail(z)).add_(e.reshape(-1, W)).view_as(e)
 
         agg = scatter_mean(e, graph.dst, graph.num_nodes, inv_count=graph.inv_in_degree)
         w_h, w_agg = self.node_in.weight.split(W, dim=1)
         y = torch.addmm(self.node_in.bias, h.reshape(-1, W), w_h.t())
-        y = y.addmm_(agg.view(-1, W), w_agg.t())  # [M * T, W]
-        h = self.node_norm(self.node_tail(y)).add_(h.view(-1, W)).view_as(h)
+        y = torch.addmm(y, agg.reshape(-1, W), w_agg.t())  # [M * T, W]; autocast-safe
+        h = self.node_norm(self.node_tail(y)).add_(h.reshape(-1, W)).view_as(h)
         return h, e
 
 

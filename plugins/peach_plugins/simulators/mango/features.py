@@ -52,7 +52,15 @@ class SplitLinear(nn.Module):
 class NodeEncoder(nn.Module):
     """[type one-hot, latent, velocity, load, time embedding] -> [M, T, W]."""
 
-    def __init__(self, n_node_types: int, latent_dim: int, dim: int, has_load: bool, time_dim: int, width: int) -> None:
+    def __init__(
+        self,
+        n_node_types: int,
+        latent_dim: int,
+        dim: int,
+        has_load: bool,
+        time_dim: int,
+        width: int,
+    ) -> None:
         super().__init__()
         self.n_node_types = n_node_types
         self.latent_dim = latent_dim

@@ -48,7 +48,9 @@ def flatten_graph(edges: Tensor, edge_mask: Tensor, node_mask: Tensor) -> FlatGr
     if not bool(ok.all()):
         kept, src, dst = kept[ok], src[ok], dst[ok]
     M = B * N
-    deg = torch.zeros(M, device=edges.device).index_add_(0, dst, torch.ones_like(dst, dtype=torch.float))
+    deg = torch.zeros(M, device=edges.device).index_add_(
+        0, dst, torch.ones_like(dst, dtype=torch.float)
+    )
     inv = torch.where(deg > 0, 1.0 / deg.clamp_min(1.0), torch.zeros_like(deg))
     pair = torch.stack([src, dst + M], dim=1)
     return FlatGraph(src=src, dst=dst, kept=kept, num_nodes=M, inv_in_degree=inv, pair_index=pair)
@@ -71,7 +73,9 @@ def gather_pair_sum(x_src: Tensor, x_dst: Tensor, graph: FlatGraph) -> Tensor:
     return out.view(graph.num_edges, *feat)
 
 
-def scatter_sum(values: Tensor, index: Tensor, num_nodes: int, mask: Tensor | None = None) -> Tensor:
+def scatter_sum(
+    values: Tensor, index: Tensor, num_nodes: int, mask: Tensor | None = None
+) -> Tensor:
     """Sum of ``values`` [E, ...] into ``num_nodes`` rows by ``index`` [E]; ``mask`` [E] drops rows."""
     if mask is not None:
         values = values * mask.to(values.dtype).view(-1, *([1] * (values.dim() - 1)))

@@ -89,7 +89,8 @@ class MangoSimulator(Simulator):
         edge_type = target.edge_type.reshape(-1)[graph.kept]
         temb = self.time_embedding(target.time).to(pos.dtype)  # [T, time_dim]
 
-        h = self.node_encoder(target.node_type, latent, velocity, load, temb)  # [M, T, W]
+        node_type = torch.where(target.node_mask, target.node_type, 0)  # padding: any valid type
+        h = self.node_encoder(node_type, latent, velocity, load, temb)  # [M, T, W]
         e = self.edge_encoder(traj, edge_type, graph, temb)  # [E', T, W]
         use_ckpt = self.checkpoint_blocks and torch.is_grad_enabled()
         for block in self.blocks:

@@ -1,0 +1,345 @@
+"""MangoSimulator: shapes, known nodes, rigid bodies, padding, equivariance, gradients, learning."""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import torch
+
+try:
+    import peach_plugins  # noqa: F401
+except ModuleNotFoundError:  # plugins/ not installed yet: use the checkout
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
+
+from peach.data.batch import TargetBatch  # noqa: E402
+from peach.data.random_batch import random_task_batch  # noqa: E402
+from peach.interfaces.simulator import Simulator, masked_rollout_mse  # noqa: E402
+from peach.interfaces.spec import ModelSpec  # noqa: E402
+from peach_plugins.simulators.mango import MangoSimulator  # noqa: E402
+from peach_plugins.simulators.mango.features import SplitLinear  # noqa: E402
+from peach_plugins.simulators.mango.graph_ops import (  # noqa: E402
+    flatten_graph,
+    gather_pair_sum,
+    scatter_mean,
+)
+from peach_plugins.simulators.mango.time_embedding import SinusoidalTimeEmbedding  # noqa: E402
+
+LATENT = 8
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """These graphs are tiny: one thread is fastest, and two threads on a shared 2-core machine
+    stall on OpenMP barriers whenever another process holds a core (20x slower)."""
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+def make_spec(has_load: bool = False, n_frames: int = 8) -> ModelSpec:
+    return ModelSpec(
+        dim=2,
+        n_params=2,
+        n_frames=n_frames,
+        n_observed=2,
+        n_points=8,
+        latent_dim=LATENT,
+        has_load=has_load,
+    )
+
+
+def make_sim(spec: ModelSpec, latent_dim: int = LATENT, seed: int = 0, **kw) -> MangoSimulator:
+    torch.manual_seed(seed)
+    kw = {"width": 16, "n_blocks": 2, **kw}
+    return MangoSimulator(spec, latent_dim, **kw)
+
+
+def make_target(spec: ModelSpec, seed: int = 0, n_nodes: int = 20) -> TargetBatch:
+    target = random_task_batch(spec, batch_size=2, n_nodes=n_nodes, seed=seed).target
+    g = torch.Generator().manual_seed(seed + 1)
+    node_type = target.node_type.clone()
+    node_type[:, 10:14] = 3  # a rigid body
+    edge_type = (torch.rand(target.edge_type.shape, generator=g) < 0.3).long()
+    return replace(target, node_type=node_type, edge_type=edge_type)
+
+
+def latent_for(batch_size: int = 2, seed: int = 0) -> torch.Tensor:
+    return torch.randn(batch_size, LATENT, generator=torch.Generator().manual_seed(seed + 7))
+
+
+def test_is_a_simulator_and_output_shape():
+    spec = make_spec()
+    sim = make_sim(spec)
+    assert isinstance(sim, Simulator)
+    target = make_target(spec)
+    pred = sim.rollout(target, latent_for())
+    assert pred.shape == target.mesh_pos.shape
+    assert torch.isfinite(pred).all()
+
+
+@pytest.mark.parametrize("has_load", [False, True])
+def test_known_nodes_and_first_frame(has_load):
+    spec = make_spec(has_load)
+    target = make_target(spec)
+    pred = make_sim(spec).rollout(target, latent_for())
+    x0 = target.mesh_pos[:, :1]
+    nt = target.node_type
+    clamped, collider = nt == 1, nt == 2
+    assert clamped.any() and collider.any()
+    assert torch.equal(
+        pred[:, :, clamped[0]], x0[:, :, clamped[0]].expand_as(pred[:, :, clamped[0]])
+    )
+    assert torch.equal(pred[:, :, collider[0]], target.mesh_pos[:, :, collider[0]])
+    assert torch.equal(pred[:, 0], target.mesh_pos[:, 0])  # frame 0 is x0, predicted nodes too
+    free = nt[0] == 0
+    assert (pred[:, 1:, free] - x0[:, :, free]).abs().amax() > 0  # and the rest does move
+
+
+def test_rigid_body_moves_by_one_translation():
+    spec = make_spec()
+    target = make_target(spec)
+    pred = make_sim(spec).rollout(target, latent_for())
+    rigid = target.node_type[0] == 3
+    disp = pred[:, :, rigid] - target.mesh_pos[:, :1, rigid]  # [B, T, R, D]
+    assert disp.abs().amax() > 0
+    torch.testing.assert_close(disp, disp[:, :, :1].expand_as(disp), rtol=0, atol=1e-6)
+    # the two samples get their own translation
+    assert (disp[0, -1, 0] - disp[1, -1, 0]).abs().amax() > 0
+
+
+@pytest.mark.parametrize("has_load", [False, True])
+def test_gradients_reach_every_parameter_and_the_latent(has_load):
+    spec = make_spec(has_load)
+    sim = make_sim(spec)
+    target = make_target(spec)
+    latent = latent_for().requires_grad_(True)
+    sim.training_loss(target, latent).backward()
+    for name, p in sim.named_parameters():
+        assert p.grad is not None, name
+        assert torch.isfinite(p.grad).all(), name
+        assert p.grad.abs().sum() > 0, name
+    assert latent.grad is not None and latent.grad.abs().sum() > 0
+
+
+def pad_target(target: TargetBatch, n_fake_nodes: int = 5, seed: int = 0) -> TargetBatch:
+    """Append fake nodes and fake edges (marked False) and interleave the fake edges."""
+    g = torch.Generator().manual_seed(seed)
+    B, T, N, D = target.mesh_pos.shape
+    F_ = n_fake_nodes
+    fake_pos = 5 * torch.randn(B, T, F_, D, generator=g)
+    fake = torch.arange(N, N + F_)
+    real = torch.randint(0, N, (F_,), generator=g)
+    extra = torch.cat(
+        [
+            torch.stack([fake, real]),  # fake -> real
+            torch.stack([real, fake]),  # real -> fake
+            torch.stack([fake, fake.roll(1)]),  # fake -> fake
+            torch.stack([real, real.roll(1)]),  # masked edges between real nodes
+        ],
+        dim=1,
+    )
+    E, X = target.edges.shape[2], extra.shape[1]
+    edges = torch.cat([target.edges, extra.expand(B, 2, X)], dim=2)
+    edge_mask = torch.cat([target.edge_mask, torch.zeros(B, X, dtype=torch.bool)], dim=1)
+    edge_type = torch.cat([target.edge_type, torch.randint(0, 2, (B, X), generator=g)], dim=1)
+    order = torch.randperm(E + X, generator=g)
+    load = target.node_load
+    if load is not None:
+        load = torch.cat([load, torch.randn(B, T, F_, D, generator=g)], dim=2)
+    return replace(
+        target,
+        mesh_pos=torch.cat([target.mesh_pos, fake_pos], dim=2),
+        node_type=torch.cat([target.node_type, torch.randint(0, 4, (B, F_), generator=g)], dim=1),
+        node_mask=torch.cat([target.node_mask, torch.zeros(B, F_, dtype=torch.bool)], dim=1),
+        edges=edges[:, :, order],
+        edge_mask=edge_mask[:, order],
+        edge_type=edge_type[:, order],
+        node_load=load,
+    )
+
+
+@pytest.mark.parametrize("has_load", [False, True])
+def test_padding_does_not_change_real_nodes(has_load):
+    spec = make_spec(has_load)
+    sim = make_sim(spec)
+    target = make_target(spec)
+    latent = latent_for()
+    ref = sim.rollout(target, latent)
+    padded = pad_target(target)
+    out = sim.rollout(padded, latent)
+    N = target.mesh_pos.shape[2]
+    torch.testing.assert_close(out[:, :, :N], ref, rtol=1e-5, atol=1e-6)
+    # the loss ignores padding too
+    torch.testing.assert_close(
+        sim.training_loss(padded, latent), sim.training_loss(target, latent), rtol=1e-5, atol=1e-8
+    )
+
+
+def test_samples_do_not_interact():
+    spec = make_spec()
+    sim = make_sim(spec)
+    target = make_target(spec)
+    latent = latent_for()
+    both = sim.rollout(target, latent)
+    first = replace(
+        target,
+        **{
+            k: getattr(target, k)[:1]
+            for k in ("mesh_pos", "node_type", "node_mask", "edges", "edge_mask", "edge_type")
+        },
+    )
+    torch.testing.assert_close(sim.rollout(first, latent[:1]), both[:1], rtol=1e-5, atol=1e-6)
+
+
+def test_permutation_equivariance():
+    spec = make_spec(has_load=True)
+    sim = make_sim(spec)
+    target = make_target(spec)
+    latent = latent_for()
+    ref = sim.rollout(target, latent)
+    g = torch.Generator().manual_seed(5)
+    N, E = target.mesh_pos.shape[2], target.edges.shape[2]
+    perm = torch.randperm(N, generator=g)  # new node i is old node perm[i]
+    inv = torch.empty_like(perm)
+    inv[perm] = torch.arange(N)
+    eperm = torch.randperm(E, generator=g)
+    permuted = replace(
+        target,
+        mesh_pos=target.mesh_pos[:, :, perm],
+        node_type=target.node_type[:, perm],
+        node_mask=target.node_mask[:, perm],
+        edges=inv[target.edges][:, :, eperm],
+        edge_mask=target.edge_mask[:, eperm],
+        edge_type=target.edge_type[:, eperm],
+        node_load=target.node_load[:, :, perm],
+    )
+    out = sim.rollout(permuted, latent)
+    torch.testing.assert_close(out, ref[:, :, perm], rtol=1e-5, atol=1e-6)
+
+
+def test_no_context_latent_dim_zero():
+    spec = make_spec()
+    sim = make_sim(spec, latent_dim=0)
+    target = make_target(spec)
+    assert sim.rollout(target, None).shape == target.mesh_pos.shape
+    with pytest.raises(ValueError):
+        make_sim(spec).rollout(target, None)
+
+
+def test_checkpointed_blocks_match():
+    spec = make_spec()
+    target = make_target(spec)
+    latent = latent_for()
+    grads = []
+    for ckpt in (False, True):
+        sim = make_sim(spec, checkpoint_blocks=ckpt)
+        loss = sim.training_loss(target, latent)
+        loss.backward()
+        grads.append((loss.detach(), [p.grad.clone() for p in sim.parameters()]))
+    torch.testing.assert_close(grads[0][0], grads[1][0])
+    for a, b in zip(grads[0][1], grads[1][1], strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-7)
+
+
+def test_bfloat16_autocast_runs():
+    spec = make_spec()
+    target = make_target(spec)
+    sim = make_sim(spec)
+    latent = latent_for()
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        loss = sim.training_loss(target, latent)
+    loss.backward()
+    assert torch.isfinite(loss)
+
+
+def test_graph_ops_match_dense_reference():
+    g = torch.Generator().manual_seed(0)
+    B, N, E, T, Fd = 2, 6, 14, 3, 4
+    edges = torch.randint(0, N, (B, 2, E), generator=g)
+    edge_mask = torch.rand(B, E, generator=g) < 0.7
+    node_mask = torch.ones(B, N, dtype=torch.bool)
+    node_mask[1, -2:] = False
+    graph = flatten_graph(edges, edge_mask, node_mask)
+    x = torch.randn(B * N, T, Fd, generator=g)
+    y = torch.randn(B * N, T, Fd, generator=g)
+    # reference: loop over the kept edges
+    src_ref, dst_ref = [], []
+    for b in range(B):
+        for k in range(E):
+            s, d = edges[b, :, k].tolist()
+            if edge_mask[b, k] and node_mask[b, s] and node_mask[b, d]:
+                src_ref.append(b * N + s)
+                dst_ref.append(b * N + d)
+    assert graph.src.tolist() == src_ref and graph.dst.tolist() == dst_ref
+    pair = gather_pair_sum(x, y, graph)
+    torch.testing.assert_close(pair, x[graph.src] + y[graph.dst])
+    vals = torch.randn(graph.num_edges, T, Fd, generator=g)
+    mean = scatter_mean(vals, graph.dst, B * N, inv_count=graph.inv_in_degree)
+    for m in range(B * N):
+        sel = graph.dst == m
+        want = vals[sel].mean(0) if sel.any() else torch.zeros(T, Fd)
+        torch.testing.assert_close(mean[m], want)
+    # the masked form, on the unfiltered edges of sample 0
+    mask = edge_mask[0]
+    masked = scatter_mean(torch.ones(E, T, Fd), edges[0, 1], N, mask=mask)
+    has = torch.zeros(N, dtype=torch.bool)
+    has[edges[0, 1][mask]] = True
+    torch.testing.assert_close(masked, has[:, None, None].float().expand(N, T, Fd))
+
+
+def test_split_linear_is_one_linear():
+    torch.manual_seed(0)
+    lin = SplitLinear({"a": 3, "b": 0, "c": 5}, 7)
+    a, c = torch.randn(4, 3), torch.randn(4, 5)
+    want = lin(torch.cat([a, c], dim=-1))
+    got = lin.project("a", a) + lin.project("c", c) + lin.bias
+    torch.testing.assert_close(got, want)
+    idx = torch.tensor([0, 2, 1, 2])
+    onehot = torch.nn.functional.one_hot(idx, 3).float()
+    torch.testing.assert_close(lin.lookup("a", idx), lin.project("a", onehot))
+
+
+def test_time_embedding():
+    emb = SinusoidalTimeEmbedding(32, n_frames=52)(torch.linspace(0, 1, 52))
+    assert emb.shape == (52, 32)
+    assert emb.abs().max() <= 1.0
+    assert torch.linalg.matrix_rank(emb) > 16  # frames are well separated
+
+
+def test_overfits_one_batch():
+    """100 Adam steps fit a target the architecture can express far better than 'stay at x0'.
+
+    Free nodes drift by a per-sample velocity read from the latent plus a term from the local
+    geometry (mean neighbour offset at t=0); clamped and collider nodes as usual.
+    """
+    spec = make_spec()
+    target = make_target(spec, seed=1)
+    target = replace(target, node_type=torch.where(target.node_type == 3, 0, target.node_type))
+    latent = latent_for(seed=1)
+    x0 = target.mesh_pos[:, :1]
+    src, dst = target.edges[0]
+    N = x0.shape[2]
+    nbr_mean = torch.zeros_like(x0[:, 0]).index_add_(1, dst, x0[:, 0][:, src])
+    nbr_mean = nbr_mean / torch.bincount(dst, minlength=N)[None, :, None]
+    velocity = 0.5 * latent[:, None, None, :2] + 0.5 * (nbr_mean - x0[:, 0])[:, None]
+    pos = x0 + target.time[None, :, None, None] * velocity
+    nt = target.node_type[:, None, :, None]
+    pos = torch.where(nt == 2, target.mesh_pos, torch.where(nt == 1, x0.expand_as(pos), pos))
+    target = replace(target, mesh_pos=pos)
+    stay = masked_rollout_mse(x0.expand_as(pos), target).item()
+
+    sim = make_sim(spec, width=32, n_blocks=2)
+    opt = torch.optim.Adam(sim.parameters(), lr=3e-3)
+    losses = []
+    for _ in range(100):
+        opt.zero_grad()
+        loss = sim.training_loss(target, latent)
+        loss.backward()
+        opt.step()
+        losses.append(loss.item())
+    assert losses[-1] < losses[0] / 50
+    assert losses[-1] < stay / 50
