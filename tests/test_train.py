@@ -122,3 +122,10 @@ def test_nan_loss_names_step_and_tasks(tiny_data):
     batch.target.mesh_pos[:, 3] = float("nan")
     with pytest.raises(NonFiniteLossError, match=r"step 0, batch of task ids \[0, 1\]"):
         model.training_step(batch, 0)
+
+
+def test_missing_data_is_built(tmp_path):
+    data = tmp_path / "fresh"
+    _train(data, tmp_path / "run", "method=no_context")
+    assert (data / "deforming_block" / "tiny" / "train.h5").exists()
+    assert (tmp_path / "run" / "metrics.json").exists()

@@ -27,11 +27,11 @@ sizes:
     tokenizer_widths: [32, 64, 128]
     frame_stride: 2
     points_per_frame: 128
-    simulator_width: 64
-    simulator_blocks: 5
-    batch_size: 4
+    simulator_width: 48
+    simulator_blocks: 8
+    batch_size: 2
     max_steps: 2000
-    val_every: 250
+    val_every: 200
     max_val_targets: 2
     max_test_targets: null
     sdf_queries: 128

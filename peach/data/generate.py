@@ -10,6 +10,7 @@ from (seed, split, task, trajectory), so the data do not depend on ``jobs``.
 
 from __future__ import annotations
 
+import fcntl
 import json
 import os
 import shutil
@@ -172,6 +173,15 @@ def generate(
     prepare_data_dir(data_dir)
     out_dir = data_dir / scene_name / preset_name
     out_dir.mkdir(parents=True, exist_ok=True)
+    # concurrent jobs of a sweep that all find the data missing: one builds, the others wait
+    with open(out_dir / ".lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        return _generate_locked(scene, preset, scene_name, preset_name, data_dir, out_dir,
+                                seed, jobs, progress, log)
+
+
+def _generate_locked(scene, preset, scene_name, preset_name, data_dir, out_dir, seed, jobs,
+                     progress, log) -> dict:
     staging = out_dir / ".staging"
 
     todo_splits = []
