@@ -36,3 +36,11 @@ hydra:
   job_logging:
     root:
       level: INFO
+  help:
+    app_name: peach-train
+    header: |
+      peach-train: train and evaluate an in-context simulator; writes metrics.json, the
+      resolved config.yaml and checkpoints to the run directory.
+      Usage: peach-train scene=<name> method=<peach|no_context> aux=<none|sdf|param|both>
+             preset=<tiny|small|paper> seed=<int> data_dir=<dir> [group=option ...] [key=value ...]
+      Sweeps: peach-train -m aux=none,sdf,param,both seed=0,1,2,3

@@ -41,8 +41,16 @@ def main(argv: list[str] | None = None) -> int:
     extra = [a for a in argv if a.split("=", 1)[0] not in OWN]
     data_dir, jobs = args.get("data_dir", "data"), args.get("jobs", "2")
     runs_dir = Path(args.get("runs_dir", "runs/demo"))
-    subprocess.run([_bin("peach-data"), "scene=deforming_block", "preset=small",
-                    f"data_dir={data_dir}", f"jobs={jobs}"], check=True)
+    subprocess.run(
+        [
+            _bin("peach-data"),
+            "scene=deforming_block",
+            "preset=small",
+            f"data_dir={data_dir}",
+            f"jobs={jobs}",
+        ],
+        check=True,
+    )
     procs: dict[str, tuple[subprocess.Popen, Path]] = {}
     for name, overrides in RUNS:
         run_dir = runs_dir / f"deforming_block_{name}"
@@ -51,9 +59,18 @@ def main(argv: list[str] | None = None) -> int:
             continue
         run_dir.mkdir(parents=True, exist_ok=True)
         out = (run_dir / "stdout.log").open("w")
-        cmd = [_bin("peach-train"), "scene=deforming_block", "preset=small", "experiment=demo",
-               f"data_dir={data_dir}", *overrides, "num_threads=1", "trainer.progress=false",
-               *extra, f"hydra.run.dir={run_dir}"]
+        cmd = [
+            _bin("peach-train"),
+            "scene=deforming_block",
+            "preset=small",
+            "experiment=demo",
+            f"data_dir={data_dir}",
+            *overrides,
+            "num_threads=1",
+            "trainer.progress=false",
+            *extra,
+            f"hydra.run.dir={run_dir}",
+        ]
         print("training:", " ".join(cmd[1:]))
         procs[name] = (subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT), run_dir)
     t0 = time.time()
@@ -67,17 +84,23 @@ def main(argv: list[str] | None = None) -> int:
         for n in failed:
             print(f"{n} failed; see {procs[n][1] / 'stdout.log'}", file=sys.stderr)
         return 1
-    results = {n: json.loads((runs_dir / f"deforming_block_{n}" / "metrics.json").read_text())
-               for n, _ in RUNS}
+    results = {
+        n: json.loads((runs_dir / f"deforming_block_{n}" / "metrics.json").read_text())
+        for n, _ in RUNS
+    }
     p, n = results["peach"]["test"]["rollout_mse"], results["no_context"]["test"]["rollout_mse"]
     print("\nDeforming Block, small preset: test full-rollout MSE (normalised coordinates)")
     print(f"{'method':<12}{'C=1':>12}{'C=8':>12}{'steps':>8}{'train s':>10}")
     for name, r in results.items():
         m = r["test"]["rollout_mse"]
-        print(f"{name:<12}{m['1']:>12.3e}{m['8']:>12.3e}{r['train']['steps']:>8}"
-              f"{r['train']['wall_s']:>10.0f}")
+        print(
+            f"{name:<12}{m['1']:>12.3e}{m['8']:>12.3e}{r['train']['steps']:>8}"
+            f"{r['train']['wall_s']:>10.0f}"
+        )
     print(f"No Context / PEACH at C=8: {n['8'] / p['8']:.2f}x   (paper: 35x; bar here: > 5x)")
-    print(f"PEACH MSE at C=1 / C=8: {p['1'] / p['8']:.2f}   (bar: >= 1, more context must not hurt)")
+    print(
+        f"PEACH MSE at C=1 / C=8: {p['1'] / p['8']:.2f}   (bar: >= 1, more context must not hurt)"
+    )
     return 0
 
 

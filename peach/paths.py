@@ -11,4 +11,6 @@ def conf_dir() -> Path:
     for candidate in (_PKG / "_conf", _PKG.parent / "conf"):
         if (candidate / "data.yaml").is_file():
             return candidate
-    raise FileNotFoundError(f"peach configs not found next to {_PKG} (looked for _conf/ and ../conf/)")
+    raise FileNotFoundError(
+        f"peach configs not found next to {_PKG} (looked for _conf/ and ../conf/)"
+    )

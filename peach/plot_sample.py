@@ -1,6 +1,6 @@
 """Picture of one stored trajectory: mesh and observed point cloud at a few frames.
 
-    python -m peach.plot_sample data/deforming_block/small/train.h5 docs/scenes/deforming_block.png
+python -m peach.plot_sample data/deforming_block/small/train.h5 docs/scenes/deforming_block.png
 """
 
 from __future__ import annotations
@@ -14,8 +14,9 @@ import numpy as np
 from peach.data.format import check_file, task_name, traj_name
 
 
-def plot_trajectory_2d(path: str | Path, out: str | Path, task: int = 0, traj: int = 0,
-                       n_panels: int = 4) -> Path:
+def plot_trajectory_2d(
+    path: str | Path, out: str | Path, task: int = 0, traj: int = 0, n_panels: int = 4
+) -> Path:
     import matplotlib
 
     matplotlib.use("Agg")

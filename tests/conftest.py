@@ -11,13 +11,17 @@ os.environ.setdefault("WANDB_MODE", "offline")
 os.environ.setdefault("WANDB_SILENT", "true")
 
 
-def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600,
-            check: bool = True) -> subprocess.CompletedProcess:
+def run_cli(
+    *args: str, cwd: Path | None = None, timeout: float = 600, check: bool = True
+) -> subprocess.CompletedProcess:
     """Run a console script of this environment and return the finished process."""
-    p = subprocess.run([str(BIN / args[0]), *args[1:]], cwd=cwd, capture_output=True, text=True,
-                       timeout=timeout)
+    p = subprocess.run(
+        [str(BIN / args[0]), *args[1:]], cwd=cwd, capture_output=True, text=True, timeout=timeout
+    )
     if check and p.returncode != 0:
-        raise AssertionError(f"{args} failed ({p.returncode}):\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}")
+        raise AssertionError(
+            f"{args} failed ({p.returncode}):\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}"
+        )
     return p
 
 
@@ -25,8 +29,14 @@ def run_cli(*args: str, cwd: Path | None = None, timeout: float = 600,
 def tiny_data(tmp_path_factory) -> Path:
     """The real Deforming Block generator at its tiny preset, built once per session."""
     d = tmp_path_factory.mktemp("data")
-    run_cli("peach-data", "scene=deforming_block", "preset=tiny", f"data_dir={d}", "jobs=2",
-            "progress=false")
+    run_cli(
+        "peach-data",
+        "scene=deforming_block",
+        "preset=tiny",
+        f"data_dir={d}",
+        "jobs=2",
+        "progress=false",
+    )
     return d
 
 

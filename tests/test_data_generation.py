@@ -65,8 +65,14 @@ def test_files_follow_the_contract(tiny_data):
 
 def test_interrupt_resume_and_jobs_independence(tiny_data, tmp_path):
     d = tmp_path / "resumed"
-    cmd = [str(BIN / "peach-data"), "scene=deforming_block", "preset=tiny", f"data_dir={d}",
-           "jobs=1", "progress=false"]
+    cmd = [
+        str(BIN / "peach-data"),
+        "scene=deforming_block",
+        "preset=tiny",
+        f"data_dir={d}",
+        "jobs=1",
+        "progress=false",
+    ]
     p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     staging = d / "deforming_block" / "tiny" / ".staging"
     t0 = time.time()
@@ -80,25 +86,39 @@ def test_interrupt_resume_and_jobs_independence(tiny_data, tmp_path):
     assert not (d / "deforming_block" / "tiny" / "train.h5").exists()
     saved = len(list(staging.rglob("traj_*.npz")))
     assert saved >= 3
-    p2 = subprocess.run([str(BIN / "peach-data"), *cmd[1:]], capture_output=True, text=True,
-                        timeout=300)
+    p2 = subprocess.run(
+        [str(BIN / "peach-data"), *cmd[1:]], capture_output=True, text=True, timeout=300
+    )
     assert p2.returncode == 0, p2.stderr
     assert f"resuming: {saved}/" in p2.stdout + p2.stderr
     assert not staging.exists()
     # jobs=1 interrupted + resumed == jobs=2 in one go
     for split in ("train", "val", "test"):
-        _same(_read_all(d / "deforming_block" / "tiny" / f"{split}.h5"),
-              _read_all(tiny_data / "deforming_block" / "tiny" / f"{split}.h5"))
+        _same(
+            _read_all(d / "deforming_block" / "tiny" / f"{split}.h5"),
+            _read_all(tiny_data / "deforming_block" / "tiny" / f"{split}.h5"),
+        )
 
 
 def test_rerun_is_a_no_op_and_other_seed_is_refused(tiny_data):
     path = tiny_data / "deforming_block" / "tiny" / "train.h5"
     mtime = path.stat().st_mtime_ns
-    run_cli("peach-data", "scene=deforming_block", "preset=tiny", f"data_dir={tiny_data}",
-            "progress=false")
+    run_cli(
+        "peach-data",
+        "scene=deforming_block",
+        "preset=tiny",
+        f"data_dir={tiny_data}",
+        "progress=false",
+    )
     assert path.stat().st_mtime_ns == mtime
-    p = run_cli("peach-data", "scene=deforming_block", "preset=tiny", f"data_dir={tiny_data}",
-                "seed=1", check=False)
+    p = run_cli(
+        "peach-data",
+        "scene=deforming_block",
+        "preset=tiny",
+        f"data_dir={tiny_data}",
+        "seed=1",
+        check=False,
+    )
     assert p.returncode != 0 and "seed 0" in p.stderr and "seed 1" in p.stderr
     assert path.stat().st_mtime_ns == mtime
 

@@ -79,8 +79,10 @@ def test_simulator(name, latent_dim):
     pred = sim.rollout(batch.target, latent)
     assert pred.shape == batch.target.mesh_pos.shape
     nt = batch.target.node_type
-    torch.testing.assert_close(pred[:, :, nt[0] == 1], batch.target.mesh_pos[:, :1, nt[0] == 1]
-                               .expand_as(pred[:, :, nt[0] == 1]))
+    torch.testing.assert_close(
+        pred[:, :, nt[0] == 1],
+        batch.target.mesh_pos[:, :1, nt[0] == 1].expand_as(pred[:, :, nt[0] == 1]),
+    )
     torch.testing.assert_close(pred[:, :, nt[0] == 2], batch.target.mesh_pos[:, :, nt[0] == 2])
     loss = sim.training_loss(batch.target, latent)
     loss.backward()
@@ -88,8 +90,9 @@ def test_simulator(name, latent_dim):
     if latent is not None:
         assert latent.grad is not None and latent.grad.abs().sum() > 0
     lat = latent.detach() if latent is not None else None
-    _roundtrip(sim, lambda: cls(SPEC, latent_dim=latent_dim),
-               lambda m: [m.rollout(batch.target, lat)])
+    _roundtrip(
+        sim, lambda: cls(SPEC, latent_dim=latent_dim), lambda m: [m.rollout(batch.target, lat)]
+    )
 
 
 def _token_encoder():
@@ -120,5 +123,8 @@ def test_aux_loss(name):
     _grads_flow(aux)
     enc.eval()
     out = enc(batch)
-    _roundtrip(aux, lambda: cls(SPEC, latent_dim=enc.latent_dim, **kw),
-               lambda m: [m(out, out.latents.mean(1), batch)])
+    _roundtrip(
+        aux,
+        lambda: cls(SPEC, latent_dim=enc.latent_dim, **kw),
+        lambda m: [m(out, out.latents.mean(1), batch)],
+    )

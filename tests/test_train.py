@@ -17,8 +17,15 @@ TINY = ["preset=tiny", "trainer.progress=false"]
 
 
 def _train(data, run_dir, *extra, check=True):
-    return run_cli("peach-train", *TINY, f"data_dir={data}", f"hydra.run.dir={run_dir}",
-                   "logger=csv", *extra, check=check)
+    return run_cli(
+        "peach-train",
+        *TINY,
+        f"data_dir={data}",
+        f"hydra.run.dir={run_dir}",
+        "logger=csv",
+        *extra,
+        check=check,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -30,11 +37,29 @@ def tiny_run(tiny_data, tmp_path_factory):
 
 def test_run_writes_the_contract(tiny_run):
     m = json.loads((tiny_run / "metrics.json").read_text())
-    for key in ("scene", "method", "encoder", "aggregator", "simulator", "aux", "seed", "preset",
-                "n_params", "train", "test", "speed"):
+    for key in (
+        "scene",
+        "method",
+        "encoder",
+        "aggregator",
+        "simulator",
+        "aux",
+        "seed",
+        "preset",
+        "n_params",
+        "train",
+        "test",
+        "speed",
+    ):
         assert key in m
     assert (m["scene"], m["method"], m["encoder"], m["simulator"], m["aux"], m["seed"]) == (
-        "deforming_block", "peach", "peach", "mango", "both", 3)
+        "deforming_block",
+        "peach",
+        "peach",
+        "mango",
+        "both",
+        3,
+    )
     assert set(m["n_params"]) == {"encoder", "simulator", "aux", "total"}
     assert m["n_params"]["total"] == sum(m["n_params"][k] for k in ("encoder", "simulator", "aux"))
     assert m["train"]["steps"] == 4 and m["train"]["wall_s"] > 0
@@ -58,17 +83,31 @@ def test_same_seed_same_metrics(tiny_data, tiny_run, tmp_path):
 
 def test_resume_from_checkpoint(tiny_data, tiny_run, tmp_path):
     shutil.copytree(tiny_run / "checkpoints", tmp_path / "checkpoints")
-    _train(tiny_data, tmp_path, "seed=3", "trainer.max_steps=6",
-           f"ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}")
+    _train(
+        tiny_data,
+        tmp_path,
+        "seed=3",
+        "trainer.max_steps=6",
+        f"ckpt_path={tmp_path / 'checkpoints' / 'last.ckpt'}",
+    )
     assert json.loads((tmp_path / "metrics.json").read_text())["train"]["steps"] == 6
 
 
 def test_sweep_runs_every_job_with_wandb_offline(tiny_data, tmp_path):
-    p = run_cli("peach-train", "-m", *TINY, f"data_dir={tiny_data}", "aux=none,param",
-                "seed=0,1", f"hydra.sweep.dir={tmp_path}")
+    p = run_cli(
+        "peach-train",
+        "-m",
+        *TINY,
+        f"data_dir={tiny_data}",
+        "aux=none,param",
+        "seed=0,1",
+        f"hydra.sweep.dir={tmp_path}",
+    )
     metrics = sorted(tmp_path.glob("*/metrics.json"))
     assert len(metrics) == 4, p.stdout[-2000:]
-    combos = {(json.loads(m.read_text())["aux"], json.loads(m.read_text())["seed"]) for m in metrics}
+    combos = {
+        (json.loads(m.read_text())["aux"], json.loads(m.read_text())["seed"]) for m in metrics
+    }
     assert combos == {("none", 0), ("none", 1), ("param", 0), ("param", 1)}
     for m in metrics:  # each job has its config, checkpoint and an offline wandb run
         d = m.parent
@@ -83,11 +122,14 @@ def test_no_context_method(tiny_data, tmp_path):
     assert m["test"]["param_mse"] is None
 
 
-@pytest.mark.parametrize("args,expect", [
-    (["encoder=nope"], "peach"),
-    (["method=no_context", "aux=param"], "needs a latent"),
-    (["trainer.context_max=4"], "only 4"),
-])
+@pytest.mark.parametrize(
+    "args,expect",
+    [
+        (["encoder=nope"], "peach"),
+        (["method=no_context", "aux=param"], "needs a latent"),
+        (["trainer.context_max=4"], "only 4"),
+    ],
+)
 def test_bad_config_is_refused(tiny_data, tmp_path, args, expect):
     p = _train(tiny_data, tmp_path, *args, check=False)
     assert p.returncode != 0
@@ -110,14 +152,24 @@ def test_nan_loss_names_step_and_tasks(tiny_data):
     stats = compute_stats(store)
     ds = EpisodeDataset(store, stats)
     rec = store.traj(0, 0)
-    spec = ModelSpec(dim=2, n_params=1, n_frames=rec["mesh_pos"].shape[0],
-                     n_observed=rec["pc_pos"].shape[0], n_points=rec["pc_pos"].shape[1],
-                     latent_dim=8)
+    spec = ModelSpec(
+        dim=2,
+        n_params=1,
+        n_frames=rec["mesh_pos"].shape[0],
+        n_observed=rec["pc_pos"].shape[0],
+        n_points=rec["pc_pos"].shape[1],
+        latent_dim=8,
+    )
     model = PeachModule(
-        model_cfg={"encoder": {"name": "none"}, "aggregator": {"name": "mean"},
-                   "simulator": {"name": "mango", "hparams": {"width": 8, "n_blocks": 1}}},
-        spec=spec.__dict__, stats=stats.to_dict(),
-        optim={"lr": 1e-3, "weight_decay": 0.0, "max_steps": 1})
+        model_cfg={
+            "encoder": {"name": "none"},
+            "aggregator": {"name": "mean"},
+            "simulator": {"name": "mango", "hparams": {"width": 8, "n_blocks": 1}},
+        },
+        spec=spec.__dict__,
+        stats=stats.to_dict(),
+        optim={"lr": 1e-3, "weight_decay": 0.0, "max_steps": 1},
+    )
     batch = collate([ds[e] for e in eval_episodes(store, 1, 1, 1)[:2]])
     batch.target.mesh_pos[:, 3] = float("nan")
     with pytest.raises(NonFiniteLossError, match=r"step 0, batch of task ids \[0, 1\]"):

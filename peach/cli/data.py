@@ -35,8 +35,11 @@ def _main(cfg: DictConfig) -> None:
         print(f"peach-data: error: {exc}", file=sys.stderr)
         sys.exit(2)
     except KeyboardInterrupt:
-        print("\npeach-data: interrupted; finished trajectories are kept, rerun the same "
-              "command to resume", file=sys.stderr)
+        print(
+            "\npeach-data: interrupted; finished trajectories are kept, rerun the same "
+            "command to resume",
+            file=sys.stderr,
+        )
         sys.exit(130)
     print(json.dumps(summary, indent=2))
 
@@ -47,8 +50,9 @@ def main() -> None:
     # a third-party scene that ships no YAML is still selectable as scene=<name>
     for name in SCENES.names():
         if not (conf_dir() / "scene" / f"{name}.yaml").exists():
-            ConfigStore.instance().store(group="scene", name=name, node={"name": name},
-                                         provider="peach-plugins")
+            ConfigStore.instance().store(
+                group="scene", name=name, node={"name": name}, provider="peach-plugins"
+            )
     _main()
 
 

@@ -19,12 +19,19 @@ def register_plugin_configs() -> None:
     ``encoder=<name>`` works for a third-party encoder that ships none (its constructor
     defaults then apply)."""
     cs = ConfigStore.instance()
-    for group, reg in (("encoder", ENCODERS), ("aggregator", AGGREGATORS),
-                       ("simulator", SIMULATORS)):
+    for group, reg in (
+        ("encoder", ENCODERS),
+        ("aggregator", AGGREGATORS),
+        ("simulator", SIMULATORS),
+    ):
         for name in reg.names():
             if not (conf_dir() / group / f"{name}.yaml").exists():
-                cs.store(group=group, name=name, node={"name": name, "hparams": {}},
-                         provider="peach-plugins")
+                cs.store(
+                    group=group,
+                    name=name,
+                    node={"name": name, "hparams": {}},
+                    provider="peach-plugins",
+                )
 
 
 @hydra.main(config_path=str(conf_dir()), config_name="train", version_base="1.3")

@@ -24,8 +24,9 @@ class TaskStore:
     The file handle is opened lazily per process, so a store can cross into DataLoader workers.
     """
 
-    def __init__(self, path: str | Path, scene: str | None = None, dim: int | None = None,
-                 cache: bool = True) -> None:
+    def __init__(
+        self, path: str | Path, scene: str | None = None, dim: int | None = None, cache: bool = True
+    ) -> None:
         self.path = Path(path)
         if not self.path.exists():
             raise DataError(f"dataset file {self.path} does not exist")
@@ -81,8 +82,14 @@ class Episode:
 class EpisodeDataset(Dataset):
     """Turns an ``Episode`` into normalised tensors (see ``collate``)."""
 
-    def __init__(self, store: TaskStore, stats: Stats, collider_radius: float = 1.0,
-                 with_sdf: bool = True, with_mesh_context: bool = False) -> None:
+    def __init__(
+        self,
+        store: TaskStore,
+        stats: Stats,
+        collider_radius: float = 1.0,
+        with_sdf: bool = True,
+        with_mesh_context: bool = False,
+    ) -> None:
         self.store, self.stats = store, stats
         self.collider_radius = collider_radius  # in median mesh-edge lengths
         self.with_sdf, self.with_mesh_context = with_sdf, with_mesh_context
@@ -126,8 +133,12 @@ class EpisodeDataset(Dataset):
             ),
         }
         if self.with_sdf:
-            out["sdf_query"] = torch.from_numpy(np.stack([self.stats.pos(r["sdf_query"]) for r in recs]))
-            out["sdf_value"] = torch.from_numpy(np.stack([self.stats.dist(r["sdf_value"]) for r in recs]))
+            out["sdf_query"] = torch.from_numpy(
+                np.stack([self.stats.pos(r["sdf_query"]) for r in recs])
+            )
+            out["sdf_value"] = torch.from_numpy(
+                np.stack([self.stats.dist(r["sdf_value"]) for r in recs])
+            )
         if self.with_mesh_context:
             out["mesh_ctx"] = [torch.from_numpy(self.stats.pos(r["mesh_pos"])) for r in recs]
         return out
@@ -145,10 +156,16 @@ class EpisodeSampler(Sampler[list[Episode]]):
     """Training batches: tasks shuffled per epoch, one context size C ~ U{c_min..c_max} per
     batch, the target and C distinct context trajectories drawn from the same task."""
 
-    def __init__(self, store: TaskStore, batch_size: int, c_min: int, c_max: int,
-                 seed: int) -> None:
+    def __init__(
+        self, store: TaskStore, batch_size: int, c_min: int, c_max: int, seed: int
+    ) -> None:
         self.store, self.batch_size, self.c_min, self.c_max, self.seed = (
-            store, batch_size, c_min, c_max, seed)
+            store,
+            batch_size,
+            c_min,
+            c_max,
+            seed,
+        )
         self.epoch = 0
         fewest = min(store.n_traj(i) for i in range(store.n_tasks))
         if c_max + 1 > fewest:
@@ -167,14 +184,15 @@ class EpisodeSampler(Sampler[list[Episode]]):
         for b in range(len(self)):
             C = int(rng.integers(self.c_min, self.c_max + 1))
             batch = []
-            for i in order[b * self.batch_size:(b + 1) * self.batch_size]:
+            for i in order[b * self.batch_size : (b + 1) * self.batch_size]:
                 perm = rng.permutation(self.store.n_traj(int(i)))
-                batch.append(Episode(int(i), tuple(int(x) for x in perm[1:C + 1]), int(perm[0])))
+                batch.append(Episode(int(i), tuple(int(x) for x in perm[1 : C + 1]), int(perm[0])))
             yield batch
 
 
-def eval_episodes(store: TaskStore, C: int, n_context_max: int = 8,
-                  max_targets: int | None = None) -> list[Episode]:
+def eval_episodes(
+    store: TaskStore, C: int, n_context_max: int = 8, max_targets: int | None = None
+) -> list[Episode]:
     """Context = the task's first C trajectories; targets = those from index n_context_max on,
     the same for every C so that errors at different C compare the same rollouts."""
     eps = []
@@ -225,8 +243,9 @@ def collate(samples: list[dict]) -> TaskBatch:
     if "mesh_ctx" in cx[0]:
         flat = [m for c in cx for m in c["mesh_ctx"]]
         mesh_pos = _pad(flat, 1).unflatten(0, (len(cx), C))
-        mesh_node_mask = _pad([torch.ones(m.shape[1], dtype=torch.bool) for m in flat], 0,
-                              False).unflatten(0, (len(cx), C))
+        mesh_node_mask = _pad(
+            [torch.ones(m.shape[1], dtype=torch.bool) for m in flat], 0, False
+        ).unflatten(0, (len(cx), C))
     context = ContextBatch(
         pc_pos=torch.stack([c["pc_pos"] for c in cx]),
         pc_type=torch.stack([c["pc_type"] for c in cx]),

@@ -127,8 +127,15 @@ def _check_manifest(staging: Path, manifest: dict) -> None:
         path.write_text(json.dumps(manifest, indent=1))
 
 
-def _assemble(scene: Scene, preset_name: str, preset: ScenePreset, seed: int, split: str,
-              staging: Path, final: Path) -> None:
+def _assemble(
+    scene: Scene,
+    preset_name: str,
+    preset: ScenePreset,
+    seed: int,
+    split: str,
+    staging: Path,
+    final: Path,
+) -> None:
     """Stream one split's trajectories from the staging area into its HDF5 file."""
     tmp = final.with_name(final.name + ".tmp")
     with h5py.File(tmp, "w") as f:
@@ -176,12 +183,14 @@ def generate(
     # concurrent jobs of a sweep that all find the data missing: one builds, the others wait
     with open(out_dir / ".lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)
-        return _generate_locked(scene, preset, scene_name, preset_name, data_dir, out_dir,
-                                seed, jobs, progress, log)
+        return _generate_locked(
+            scene, preset, scene_name, preset_name, data_dir, out_dir, seed, jobs, progress, log
+        )
 
 
-def _generate_locked(scene, preset, scene_name, preset_name, data_dir, out_dir, seed, jobs,
-                     progress, log) -> dict:
+def _generate_locked(
+    scene, preset, scene_name, preset_name, data_dir, out_dir, seed, jobs, progress, log
+) -> dict:
     staging = out_dir / ".staging"
 
     todo_splits = []
@@ -199,8 +208,13 @@ def _generate_locked(scene, preset, scene_name, preset_name, data_dir, out_dir, 
     if todo_splits:
         _check_manifest(
             staging,
-            {"scene": scene_name, "preset": preset_name, "seed": seed,
-             "scene_version": scene.version, "format_version": FORMAT_VERSION},
+            {
+                "scene": scene_name,
+                "preset": preset_name,
+                "seed": seed,
+                "scene_version": scene.version,
+                "format_version": FORMAT_VERSION,
+            },
         )
 
     units, done = [], 0
@@ -217,35 +231,54 @@ def _generate_locked(scene, preset, scene_name, preset_name, data_dir, out_dir, 
     if units:
         if done:
             log(f"resuming: {done}/{total} trajectories already generated")
-        _run_all(scene_name, preset_name, seed, units, staging, jobs, progress, done, total,
-                 unit_seconds)
+        _run_all(
+            scene_name, preset_name, seed, units, staging, jobs, progress, done, total, unit_seconds
+        )
     for split in todo_splits:
-        _assemble(scene, preset_name, preset, seed, split, staging / split,
-                  split_path(data_dir, scene_name, preset_name, split))
+        _assemble(
+            scene,
+            preset_name,
+            preset,
+            seed,
+            split,
+            staging / split,
+            split_path(data_dir, scene_name, preset_name, split),
+        )
         shutil.rmtree(staging / split)
     if staging.exists() and not any(p.is_dir() for p in staging.iterdir()):
         shutil.rmtree(staging)
     return summarize(data_dir, scene_name, preset_name, time.perf_counter() - t0, unit_seconds)
 
 
-def _run_all(scene_name, preset_name, seed, units, staging, jobs, progress, done, total,
-             unit_seconds) -> None:
+def _run_all(
+    scene_name, preset_name, seed, units, staging, jobs, progress, done, total, unit_seconds
+) -> None:
     from tqdm import tqdm
 
-    bar = tqdm(total=total, initial=done, unit="traj", desc=f"{scene_name}", disable=not progress,
-               mininterval=1.0, dynamic_ncols=True)
-    out = {u: str(staging / u.split / task_name(u.task) / f"{traj_name(u.traj)}.npz")
-           for u in units}
+    bar = tqdm(
+        total=total,
+        initial=done,
+        unit="traj",
+        desc=f"{scene_name}",
+        disable=not progress,
+        mininterval=1.0,
+        dynamic_ncols=True,
+    )
+    out = {
+        u: str(staging / u.split / task_name(u.task) / f"{traj_name(u.traj)}.npz") for u in units
+    }
     try:
         if jobs == 1:
             for u in units:
                 unit_seconds.append(_run_unit(scene_name, preset_name, seed, u, out[u]))
                 bar.update()
             return
-        with ProcessPoolExecutor(jobs, mp_context=get_context("spawn"),
-                                 initializer=_worker_init) as pool:
-            pending = {pool.submit(_run_unit, scene_name, preset_name, seed, u, out[u])
-                       for u in units}
+        with ProcessPoolExecutor(
+            jobs, mp_context=get_context("spawn"), initializer=_worker_init
+        ) as pool:
+            pending = {
+                pool.submit(_run_unit, scene_name, preset_name, seed, u, out[u]) for u in units
+            }
             try:
                 while pending:
                     finished, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -260,11 +293,20 @@ def _run_all(scene_name, preset_name, seed, units, staging, jobs, progress, done
         bar.close()
 
 
-def summarize(data_dir: str | Path, scene_name: str, preset_name: str, wall_s: float = 0.0,
-              unit_seconds: list[float] | None = None) -> dict:
+def summarize(
+    data_dir: str | Path,
+    scene_name: str,
+    preset_name: str,
+    wall_s: float = 0.0,
+    unit_seconds: list[float] | None = None,
+) -> dict:
     """Counts, shapes and parameter ranges of each split file, for printing."""
-    summary: dict = {"scene": scene_name, "preset": preset_name, "wall_s": round(wall_s, 2),
-                     "splits": {}}
+    summary: dict = {
+        "scene": scene_name,
+        "preset": preset_name,
+        "wall_s": round(wall_s, 2),
+        "splits": {},
+    }
     if unit_seconds:
         summary["seconds_per_trajectory"] = round(float(np.mean(unit_seconds)), 3)
     for split in SPLITS:
@@ -284,10 +326,20 @@ def summarize(data_dir: str | Path, scene_name: str, preset_name: str, wall_s: f
                 "nodes": tr0["mesh_pos"].shape[1],
                 "points": tr0["pc_pos"].shape[1],
                 "observed_frames": tr0["pc_pos"].shape[0],
-                "param_min": dict(zip(f.attrs["param_names"].astype(str),
-                                      params.min(0).round(4).tolist(), strict=True)),
-                "param_max": dict(zip(f.attrs["param_names"].astype(str),
-                                      params.max(0).round(4).tolist(), strict=True)),
+                "param_min": dict(
+                    zip(
+                        f.attrs["param_names"].astype(str),
+                        params.min(0).round(4).tolist(),
+                        strict=True,
+                    )
+                ),
+                "param_max": dict(
+                    zip(
+                        f.attrs["param_names"].astype(str),
+                        params.max(0).round(4).tolist(),
+                        strict=True,
+                    )
+                ),
                 "size_mb": round(path.stat().st_size / 2**20, 2),
             }
     return summary

@@ -12,9 +12,7 @@ def mesh_edges(cells: np.ndarray) -> np.ndarray:
     return np.concatenate([e.T, e.T[::-1]], axis=1).astype(np.int64)
 
 
-def collider_edges(
-    mesh_pos: np.ndarray, node_type: np.ndarray, radius: float
-) -> np.ndarray:
+def collider_edges(mesh_pos: np.ndarray, node_type: np.ndarray, radius: float) -> np.ndarray:
     """Edges between scripted-collider nodes and object nodes that ever come within ``radius``.
 
     Uses only known inputs: the colliders' given path and the object's initial state
@@ -24,9 +22,9 @@ def collider_edges(
     obj = np.flatnonzero(node_type != 2)
     if col.size == 0 or obj.size == 0:
         return np.zeros((2, 0), np.int64)
-    d = np.linalg.norm(
-        mesh_pos[:, col, None, :] - mesh_pos[0, obj][None, None], axis=-1
-    ).min(axis=0)  # [Nc, No]
+    d = np.linalg.norm(mesh_pos[:, col, None, :] - mesh_pos[0, obj][None, None], axis=-1).min(
+        axis=0
+    )  # [Nc, No]
     ci, oi = np.nonzero(d < radius)
     s, r = col[ci], obj[oi]
     return np.stack([np.concatenate([s, r]), np.concatenate([r, s])]).astype(np.int64)

@@ -21,7 +21,15 @@ def random_task_batch(
     Nodes 0-1 are clamped, node 2 is a scripted collider node; the graph is a ring plus chords.
     """
     g = torch.Generator().manual_seed(seed)
-    B, C, K, P, D, T, N = batch_size, n_context, spec.n_observed, spec.n_points, spec.dim, spec.n_frames, n_nodes
+    B, C, K, P, D, T, N = (
+        batch_size,
+        n_context,
+        spec.n_observed,
+        spec.n_points,
+        spec.dim,
+        spec.n_frames,
+        n_nodes,
+    )
     mask = torch.ones(B, C, dtype=torch.bool)
     if C > 1:
         mask[0, -1] = False

@@ -52,7 +52,9 @@ class Scene(ABC):
         return self.presets[name]
 
     @abstractmethod
-    def sample_params(self, rng: np.random.Generator, split: str, preset: ScenePreset) -> np.ndarray:
+    def sample_params(
+        self, rng: np.random.Generator, split: str, preset: ScenePreset
+    ) -> np.ndarray:
         """Physical parameters of one task, float64 ``[P]`` in the order of ``param_names``."""
 
     @abstractmethod

@@ -16,13 +16,19 @@ from peach.training.module import PeachModule
 
 def _batches(dataset: EpisodeDataset, episodes, batch_size: int):
     for k in range(0, len(episodes), batch_size):
-        yield collate([dataset[e] for e in episodes[k:k + batch_size]])
+        yield collate([dataset[e] for e in episodes[k : k + batch_size]])
 
 
 @torch.no_grad()
-def evaluate(model: PeachModule, dataset: EpisodeDataset, context_sizes: Sequence[int],
-             batch_size: int = 4, max_targets: int | None = None, n_context_max: int = 8,
-             progress: bool = False) -> dict:
+def evaluate(
+    model: PeachModule,
+    dataset: EpisodeDataset,
+    context_sizes: Sequence[int],
+    batch_size: int = 4,
+    max_targets: int | None = None,
+    n_context_max: int = 8,
+    progress: bool = False,
+) -> dict:
     """Metrics on ``dataset`` (a test split); see DESIGN.md's ``metrics.json``."""
     model.eval()
     rollout = {}
@@ -37,8 +43,9 @@ def evaluate(model: PeachModule, dataset: EpisodeDataset, context_sizes: Sequenc
     for C in sizes:
         mse = MeanMetric()
         step_sum, step_n = None, 0
-        for batch in _batches(dataset, eval_episodes(dataset.store, C, n_context_max, max_targets),
-                              batch_size):
+        for batch in _batches(
+            dataset, eval_episodes(dataset.store, C, n_context_max, max_targets), batch_size
+        ):
             enc, latent = model.encode(batch)
             pred = model.simulator.rollout(batch.target, latent)
             B = batch.task_id.numel()
@@ -61,8 +68,9 @@ def evaluate(model: PeachModule, dataset: EpisodeDataset, context_sizes: Sequenc
 
 
 @torch.no_grad()
-def measure_speed(model: PeachModule, dataset: EpisodeDataset, context_sizes: Sequence[int],
-                  repeats: int = 5) -> dict:
+def measure_speed(
+    model: PeachModule, dataset: EpisodeDataset, context_sizes: Sequence[int], repeats: int = 5
+) -> dict:
     """Median wall time (ms) to encode C contexts of one task, and to roll out one target."""
     model.eval()
     device = next(model.parameters()).device
@@ -80,9 +88,13 @@ def measure_speed(model: PeachModule, dataset: EpisodeDataset, context_sizes: Se
 
     encode = {}
     for C in context_sizes:
-        batch = collate([dataset[eval_episodes(dataset.store, C, max(context_sizes), 1)[0]]]).to(device)
+        batch = collate([dataset[eval_episodes(dataset.store, C, max(context_sizes), 1)[0]]]).to(
+            device
+        )
         encode[str(C)] = round(median_ms(lambda b=batch: model.encode(b)), 3)
-    batch = collate([dataset[eval_episodes(dataset.store, max(context_sizes), max(context_sizes), 1)[0]]]).to(device)
+    batch = collate(
+        [dataset[eval_episodes(dataset.store, max(context_sizes), max(context_sizes), 1)[0]]]
+    ).to(device)
     _, latent = model.encode(batch)
     roll = median_ms(lambda: model.simulator.rollout(batch.target, latent))
     return {"encode_ms": encode, "rollout_ms": round(roll, 3), "device": device.type}

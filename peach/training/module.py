@@ -38,8 +38,9 @@ class PeachModule(L.LightningModule):
     dicts so that checkpoints load with ``torch.load(..., weights_only=True)``.
     """
 
-    def __init__(self, model_cfg: dict, spec: dict, stats: dict, optim: dict,
-                 detect_nan: bool = True) -> None:
+    def __init__(
+        self, model_cfg: dict, spec: dict, stats: dict, optim: dict, detect_nan: bool = True
+    ) -> None:
         super().__init__()
         self.save_hyperparameters()
         self.spec = ModelSpec(**spec)
@@ -49,7 +50,8 @@ class PeachModule(L.LightningModule):
         agg = model_cfg["aggregator"]
         self.aggregator = (
             AGGREGATORS.get(agg["name"])(self.spec, **dict(agg.get("hparams") or {}))
-            if d > 0 else None
+            if d > 0
+            else None
         )
         sim = model_cfg["simulator"]
         self.simulator = SIMULATORS.get(sim["name"])(
@@ -70,8 +72,11 @@ class PeachModule(L.LightningModule):
                     f"{enc['name']!r} consumes {self.encoder.consumes!r}; use aux=none or aux=param"
                 )
             # encoder facts an aux head must match (space-time scaling, token width)
-            extra = {k: getattr(self.encoder, k) for k in ENCODER_FACTS
-                     if getattr(self.encoder, k, None) is not None}
+            extra = {
+                k: getattr(self.encoder, k)
+                for k in ENCODER_FACTS
+                if getattr(self.encoder, k, None) is not None
+            }
             self.aux[name] = cls(self.spec, latent_dim=d, **_accepted(cls, {**extra, **kw}))
         self.optim = optim
         self.detect_nan = detect_nan
@@ -125,11 +130,13 @@ class PeachModule(L.LightningModule):
         self.log("val/rollout_mse", mse, batch_size=batch.task_id.numel(), prog_bar=True)
 
     def configure_optimizers(self):
-        opt = torch.optim.AdamW(self.parameters(), lr=self.optim["lr"],
-                                weight_decay=self.optim["weight_decay"])
+        opt = torch.optim.AdamW(
+            self.parameters(), lr=self.optim["lr"], weight_decay=self.optim["weight_decay"]
+        )
         if self.optim.get("lr_schedule", "constant") == "cosine":
             sched = torch.optim.lr_scheduler.CosineAnnealingLR(
-                opt, T_max=max(int(self.optim["max_steps"]), 1), eta_min=0.05 * self.optim["lr"])
+                opt, T_max=max(int(self.optim["max_steps"]), 1), eta_min=0.05 * self.optim["lr"]
+            )
             return {"optimizer": opt, "lr_scheduler": {"scheduler": sched, "interval": "step"}}
         return opt
 

@@ -38,8 +38,15 @@ def ensure_data(cfg: DictConfig) -> dict[str, Path]:
         from peach.data.generate import generate
 
         log.info("building missing data: %s/%s in %s", scene, preset, cfg.data_dir)
-        generate(scene, preset, cfg.data_dir, seed=int(cfg.get("data_seed", 0)),
-                 jobs=int(cfg.data_jobs), progress=bool(cfg.trainer.progress), log=log.info)
+        generate(
+            scene,
+            preset,
+            cfg.data_dir,
+            seed=int(cfg.get("data_seed", 0)),
+            jobs=int(cfg.data_jobs),
+            progress=bool(cfg.trainer.progress),
+            log=log.info,
+        )
     return paths
 
 
@@ -60,8 +67,12 @@ def model_config(cfg: DictConfig) -> dict:
     def plain(node):
         return OmegaConf.to_container(node, resolve=True)
 
-    return {"encoder": plain(cfg.encoder), "aggregator": plain(cfg.aggregator),
-            "simulator": plain(cfg.simulator), "aux": plain(cfg.aux.losses)}
+    return {
+        "encoder": plain(cfg.encoder),
+        "aggregator": plain(cfg.aggregator),
+        "simulator": plain(cfg.simulator),
+        "aux": plain(cfg.aux.losses),
+    }
 
 
 def _loggers(cfg: DictConfig, run_dir: Path, tags: dict):
@@ -76,12 +87,19 @@ def _loggers(cfg: DictConfig, run_dir: Path, tags: dict):
             os.environ["WANDB_MODE"] = mode = "offline"  # never touch the network unasked
         from lightning.pytorch.loggers import WandbLogger
 
-        loggers.append(WandbLogger(
-            project=str(cfg.logger.project), entity=cfg.logger.entity, save_dir=str(run_dir),
-            offline=mode != "online", group=str(cfg.experiment_name),
-            name=run_dir.name, tags=[f"{k}:{v}" for k, v in tags.items()],
-            config=OmegaConf.to_container(cfg, resolve=True), job_type="train",
-        ))
+        loggers.append(
+            WandbLogger(
+                project=str(cfg.logger.project),
+                entity=cfg.logger.entity,
+                save_dir=str(run_dir),
+                offline=mode != "online",
+                group=str(cfg.experiment_name),
+                name=run_dir.name,
+                tags=[f"{k}:{v}" for k, v in tags.items()],
+                config=OmegaConf.to_container(cfg, resolve=True),
+                job_type="train",
+            )
+        )
     return loggers
 
 
@@ -102,50 +120,94 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
     spec = model_spec(cfg, stores["train"])
     tr = cfg.trainer
     if not 1 <= int(tr.context_min) <= int(tr.context_max):
-        raise ConfigError(f"trainer.context_min/max must satisfy 1 <= min <= max, got "
-                          f"{tr.context_min}/{tr.context_max}")
+        raise ConfigError(
+            f"trainer.context_min/max must satisfy 1 <= min <= max, got "
+            f"{tr.context_min}/{tr.context_max}"
+        )
     n_ctx_max = max(tr.test_context_sizes)
     for s in ("val", "test"):  # refuse impossible context sizes before training starts
         eval_episodes(stores[s], n_ctx_max, n_ctx_max, 1)
 
     model = PeachModule(
-        model_cfg=model_config(cfg), spec=spec.__dict__, stats=stats.to_dict(),
-        optim={"lr": float(tr.lr), "weight_decay": float(tr.weight_decay),
-               "max_steps": int(tr.max_steps), "lr_schedule": str(tr.lr_schedule)},
+        model_cfg=model_config(cfg),
+        spec=spec.__dict__,
+        stats=stats.to_dict(),
+        optim={
+            "lr": float(tr.lr),
+            "weight_decay": float(tr.weight_decay),
+            "max_steps": int(tr.max_steps),
+            "lr_schedule": str(tr.lr_schedule),
+        },
         detect_nan=bool(tr.detect_nan),
     )
     consumes = model.encoder.consumes
-    datasets = {s: EpisodeDataset(st, stats, float(cfg.scene.collider_radius),
-                                  with_sdf="sdf" in model.aux, with_mesh_context=consumes == "mesh")
-                for s, st in stores.items()}
+    datasets = {
+        s: EpisodeDataset(
+            st,
+            stats,
+            float(cfg.scene.collider_radius),
+            with_sdf="sdf" in model.aux,
+            with_mesh_context=consumes == "mesh",
+        )
+        for s, st in stores.items()
+    }
     train_loader = torch.utils.data.DataLoader(
         datasets["train"],
-        batch_sampler=EpisodeSampler(stores["train"], int(tr.batch_size), int(tr.context_min),
-                                     int(tr.context_max), int(cfg.seed)),
-        collate_fn=collate, num_workers=int(tr.num_workers),
+        batch_sampler=EpisodeSampler(
+            stores["train"],
+            int(tr.batch_size),
+            int(tr.context_min),
+            int(tr.context_max),
+            int(cfg.seed),
+        ),
+        collate_fn=collate,
+        num_workers=int(tr.num_workers),
     )
     val_eps = eval_episodes(stores["val"], n_ctx_max, n_ctx_max, tr.max_val_targets)
     val_loader = torch.utils.data.DataLoader(
-        datasets["val"], batch_sampler=[val_eps[k:k + int(tr.batch_size)]
-                                        for k in range(0, len(val_eps), int(tr.batch_size))],
+        datasets["val"],
+        batch_sampler=[
+            val_eps[k : k + int(tr.batch_size)] for k in range(0, len(val_eps), int(tr.batch_size))
+        ],
         collate_fn=collate,
     )
-    tags = {"method": str(cfg.method_name), "aux": str(cfg.aux.name),
-            "seed": cfg.seed, "scene": scene, "preset": cfg.preset.name,
-            "encoder": cfg.encoder.name, "simulator": cfg.simulator.name}
-    ckpt = ModelCheckpoint(dirpath=str(run_dir / "checkpoints"), filename="best",
-                           monitor="val/rollout_mse", mode="min", save_top_k=1, save_last=True)
+    tags = {
+        "method": str(cfg.method_name),
+        "aux": str(cfg.aux.name),
+        "seed": cfg.seed,
+        "scene": scene,
+        "preset": cfg.preset.name,
+        "encoder": cfg.encoder.name,
+        "simulator": cfg.simulator.name,
+    }
+    ckpt = ModelCheckpoint(
+        dirpath=str(run_dir / "checkpoints"),
+        filename="best",
+        monitor="val/rollout_mse",
+        mode="min",
+        save_top_k=1,
+        save_last=True,
+    )
     callbacks = [ckpt]
     if tr.progress:
         callbacks.append(RichProgressBar())
     loggers = _loggers(cfg, run_dir, tags)
     trainer = L.Trainer(
-        max_steps=int(tr.max_steps), val_check_interval=int(tr.val_every),
-        check_val_every_n_epoch=None, num_sanity_val_steps=0,
-        accelerator=str(tr.accelerator), devices=tr.devices, precision=tr.precision,
-        gradient_clip_val=float(tr.grad_clip), callbacks=callbacks, logger=loggers or False,
-        enable_progress_bar=bool(tr.progress), default_root_dir=str(run_dir),
-        use_distributed_sampler=False, deterministic=True, log_every_n_steps=10,
+        max_steps=int(tr.max_steps),
+        val_check_interval=int(tr.val_every),
+        check_val_every_n_epoch=None,
+        num_sanity_val_steps=0,
+        accelerator=str(tr.accelerator),
+        devices=tr.devices,
+        precision=tr.precision,
+        gradient_clip_val=float(tr.grad_clip),
+        callbacks=callbacks,
+        logger=loggers or False,
+        enable_progress_bar=bool(tr.progress),
+        default_root_dir=str(run_dir),
+        use_distributed_sampler=False,
+        deterministic=True,
+        log_every_n_steps=10,
         enable_model_summary=False,
     )
     try:
@@ -157,24 +219,41 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             state = torch.load(best, map_location="cpu", weights_only=True)
             model.load_state_dict(state["state_dict"])
         model.to(trainer.strategy.root_device)
-        test = evaluate(model, datasets["test"], list(tr.test_context_sizes),
-                        batch_size=int(tr.batch_size), max_targets=tr.max_test_targets,
-                        n_context_max=n_ctx_max, progress=bool(tr.progress))
+        test = evaluate(
+            model,
+            datasets["test"],
+            list(tr.test_context_sizes),
+            batch_size=int(tr.batch_size),
+            max_targets=tr.max_test_targets,
+            n_context_max=n_ctx_max,
+            progress=bool(tr.progress),
+        )
         speed = measure_speed(model, datasets["test"], [1, n_ctx_max])
         metrics = {
-            "scene": scene, "method": tags["method"], "encoder": str(cfg.encoder.name),
-            "aggregator": str(cfg.aggregator.name), "simulator": str(cfg.simulator.name),
-            "aux": tags["aux"], "seed": int(cfg.seed), "preset": str(cfg.preset.name),
+            "scene": scene,
+            "method": tags["method"],
+            "encoder": str(cfg.encoder.name),
+            "aggregator": str(cfg.aggregator.name),
+            "simulator": str(cfg.simulator.name),
+            "aux": tags["aux"],
+            "seed": int(cfg.seed),
+            "preset": str(cfg.preset.name),
             "n_params": model.n_params(),
             "train": {"steps": int(trainer.global_step), "wall_s": round(wall, 2)},
-            "test": test, "speed": speed,
+            "test": test,
+            "speed": speed,
             "best_checkpoint": str(Path(best).relative_to(run_dir)) if best else None,
         }
         atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2))
         for lg in loggers:
-            lg.log_metrics({f"test/rollout_mse_C{c}": v for c, v in test["rollout_mse"].items()}
-                           | {"test/encode_ms_C8": speed["encode_ms"][str(n_ctx_max)],
-                              "test/rollout_ms": speed["rollout_ms"]}, step=trainer.global_step)
+            lg.log_metrics(
+                {f"test/rollout_mse_C{c}": v for c, v in test["rollout_mse"].items()}
+                | {
+                    "test/encode_ms_C8": speed["encode_ms"][str(n_ctx_max)],
+                    "test/rollout_ms": speed["rollout_ms"],
+                },
+                step=trainer.global_step,
+            )
             lg.finalize("success")
     finally:
         if cfg.logger.wandb:

@@ -31,27 +31,47 @@ class DeformingBlock(Scene):
     param_ranges = {"poisson_ratio": NU_RANGE}
     presets = {
         # seconds, for tests: coarse 5x5 mesh and 12 frames
-        "tiny": ScenePreset(tasks={"train": 3, "val": 2, "test": 2}, trajectories_per_task=4,
-                            n_points=64, n_sdf_queries=32,
-                            options={"n_frames": 12, "nx": 5, "ny": 5}),
+        "tiny": ScenePreset(
+            tasks={"train": 3, "val": 2, "test": 2},
+            trajectories_per_task=4,
+            n_points=64,
+            n_sdf_queries=32,
+            options={"n_frames": 12, "nx": 5, "ny": 5},
+        ),
         # the CPU benchmark scale: a few minutes with jobs=2 (docs/results/data_generation.md)
-        "small": ScenePreset(tasks={"train": 96, "val": 12, "test": 12}, trajectories_per_task=16,
-                             n_points=512, n_sdf_queries=256),
+        "small": ScenePreset(
+            tasks={"train": 96, "val": 12, "test": 12},
+            trajectories_per_task=16,
+            n_points=512,
+            n_sdf_queries=256,
+        ),
         # the paper's counts
-        "paper": ScenePreset(tasks={"train": 600, "val": 100, "test": 100},
-                             trajectories_per_task=16, n_points=512, n_sdf_queries=256),
+        "paper": ScenePreset(
+            tasks={"train": 600, "val": 100, "test": 100},
+            trajectories_per_task=16,
+            n_points=512,
+            n_sdf_queries=256,
+        ),
     }
 
-    def sample_params(self, rng: np.random.Generator, split: str, preset: ScenePreset) -> np.ndarray:
+    def sample_params(
+        self, rng: np.random.Generator, split: str, preset: ScenePreset
+    ) -> np.ndarray:
         return np.array([rng.uniform(*NU_RANGE)])
 
-    def generate_trajectory(self, params: np.ndarray, rng: np.random.Generator,
-                            preset: ScenePreset) -> dict[str, np.ndarray]:
+    def generate_trajectory(
+        self, params: np.ndarray, rng: np.random.Generator, preset: ScenePreset
+    ) -> dict[str, np.ndarray]:
         opts = dict(preset.options)
         for attempt in range(MAX_RETRIES):
             try:
-                sim = simulate_block(float(params[0]), rng, n_frames=int(opts.get("n_frames", 52)),
-                                     nx=int(opts.get("nx", 9)), ny=int(opts.get("ny", 9)))
+                sim = simulate_block(
+                    float(params[0]),
+                    rng,
+                    n_frames=int(opts.get("n_frames", 52)),
+                    nx=int(opts.get("nx", 9)),
+                    ny=int(opts.get("ny", 9)),
+                )
                 break
             except ConvergenceError:
                 # a rare initial condition the solver cannot follow: draw another one
@@ -59,11 +79,19 @@ class DeformingBlock(Scene):
                     raise
         pos = sim["mesh_pos"].astype(np.float64)
         bodies = [(sim["block_boundary"], 0), (sim["collider_boundary"], 1)]
-        pc_pos, pc_type, pc_frames = observe_2d(pos, bodies, list(CAMERAS), preset.n_points,
-                                                every=2, rng=rng)
-        sdf_query, sdf_value = sdf_targets_2d(pos, sim["block_boundary"], pc_frames,
-                                              preset.n_sdf_queries, SCENE_BOX[0], SCENE_BOX[1],
-                                              NEAR_SIGMA, rng)
+        pc_pos, pc_type, pc_frames = observe_2d(
+            pos, bodies, list(CAMERAS), preset.n_points, every=2, rng=rng
+        )
+        sdf_query, sdf_value = sdf_targets_2d(
+            pos,
+            sim["block_boundary"],
+            pc_frames,
+            preset.n_sdf_queries,
+            SCENE_BOX[0],
+            SCENE_BOX[1],
+            NEAR_SIGMA,
+            rng,
+        )
         return {
             "mesh_pos": sim["mesh_pos"],
             "cells": sim["cells"],
