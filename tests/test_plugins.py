@@ -48,8 +48,9 @@ def test_encoder(name):
         return
     assert out.latents.shape == (2, 3, enc.latent_dim)
     assert torch.isfinite(out.latents).all()
-    out.latents.square().sum().backward()
-    _grads_flow(enc)
+    if any(p.requires_grad for p in enc.parameters()):  # the Oracle has nothing to learn
+        out.latents.square().sum().backward()
+        _grads_flow(enc)
     _roundtrip(enc, lambda: cls(SPEC), lambda m: [m(batch).latents])
 
 

@@ -122,6 +122,13 @@ def test_no_context_method(tiny_data, tmp_path):
     assert m["test"]["param_mse"] is None
 
 
+@pytest.mark.parametrize("method", ["oracle", "mango"])
+def test_baseline_methods_train(tiny_data, tmp_path, method):
+    _train(tiny_data, tmp_path, f"method={method}")
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["method"] == method and m["test"]["rollout_mse"]["2"] > 0
+
+
 @pytest.mark.parametrize(
     "args,expect",
     [

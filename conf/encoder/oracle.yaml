@@ -1,0 +1,3 @@
+# Oracle: the true (normalised) parameters are the latent; no learned encoder.
+name: oracle
+hparams: {}

@@ -1,0 +1,8 @@
+# @package _global_
+# MaNGO: mesh-trajectory context (privileged), max aggregation as in MaNGO, parameter aux loss.
+defaults:
+  - override /encoder: mango_mesh
+  - override /aggregator: max
+  - override /simulator: mango
+  - override /aux: param
+method_name: mango

@@ -1,0 +1,8 @@
+# @package _global_
+# Oracle: the simulator gets the true parameters at every node and step.
+defaults:
+  - override /encoder: oracle
+  - override /aggregator: mean
+  - override /simulator: mango
+  - override /aux: none
+method_name: oracle

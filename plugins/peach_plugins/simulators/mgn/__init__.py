@@ -1,0 +1,5 @@
+"""MeshGraphNets: the step-based graph network simulator baseline (one frame -> the next)."""
+
+from peach_plugins.simulators.mgn.simulator import MgnSimulator
+
+__all__ = ["MgnSimulator"]
