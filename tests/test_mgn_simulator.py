@@ -223,6 +223,28 @@ def test_padding_does_not_change_real_nodes(has_load):
     assert torch.isfinite(out).all()
 
 
+def test_non_finite_padding_is_harmless():
+    spec = make_spec(has_load=True)
+    target = make_target(spec)
+    padded = pad(target)
+    fake = ~padded.node_mask[:, None, :, None]
+    nan = torch.full_like(padded.mesh_pos, float("nan"))
+    padded = replace(
+        padded,
+        mesh_pos=torch.where(fake, nan, padded.mesh_pos),
+        node_load=torch.where(fake, nan, padded.node_load),
+    )
+    sim = make_sim(spec)
+    latent = latent_for().requires_grad_(True)
+    loss = sim.training_loss(padded, latent)
+    loss.backward()
+    assert torch.isfinite(loss) and torch.isfinite(latent.grad).all()
+    assert all(torch.isfinite(p.grad).all() for p in sim.parameters())
+    assert all(torch.isfinite(b).all() for b in sim.buffers())
+    N = target.mesh_pos.shape[2]
+    assert torch.isfinite(sim.rollout(padded, latent)[:, :, :N]).all()
+
+
 def test_samples_do_not_interact():
     spec = make_spec()
     target = make_target(spec)

@@ -1,35 +1,55 @@
-"""A plugin from another distribution, found only through its entry point, with no YAML:
-``peach-train encoder=<name>`` trains it. The encoder is the example of docs/writing_plugins.md."""
+"""The template plugin package installs into a fresh environment and trains by name, with no
+YAML: ``peach-train encoder=mean_points``. Its code is the one docs/plugins.md shows."""
 
 import json
-import os
-import re
 import subprocess
+import sys
+import sysconfig
 
-from conftest import BIN, ROOT
+from conftest import ROOT
+
+TEMPLATE = ROOT / "plugins" / "peach_plugin_template"
 
 
-def _doc_example() -> str:
-    text = (ROOT / "docs" / "writing_plugins.md").read_text()
-    return re.search(r"```python\n# my_pkg/my_encoder.py\n(.*?)```", text, re.S).group(1)
+def test_docs_show_the_template_code():
+    code = (TEMPLATE / "src" / "peach_plugin_template" / "encoder.py").read_text()
+    assert f"```python\n{code}```" in (ROOT / "docs" / "plugins.md").read_text()
 
 
-def test_entry_point_encoder_without_yaml_trains(tiny_data, tmp_path):
-    site = tmp_path / "site"
-    (site / "my_pkg").mkdir(parents=True)
-    (site / "my_pkg" / "__init__.py").write_text("")
-    (site / "my_pkg" / "my_encoder.py").write_text(_doc_example())
-    dist = site / "my_pkg-0.1.dist-info"
-    dist.mkdir()
-    (dist / "METADATA").write_text("Metadata-Version: 2.1\nName: my-pkg\nVersion: 0.1\n")
-    (dist / "entry_points.txt").write_text(
-        "[peach.encoders]\nmean_points = my_pkg.my_encoder:MeanPointEncoder\n"
+def test_template_installs_and_trains(tiny_data, tmp_path):
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", str(venv)], check=True)
+    py = str(venv / "bin" / "python")
+    purelib = subprocess.run(
+        [py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+        check=True,
+        capture_output=True,
+        text=True,
+    ).stdout.strip()
+    # peach and its dependencies come from this environment; the template is pip-installed
+    here = sysconfig.get_paths()["purelib"]
+    (tmp_path / "venv" / purelib.split(str(venv) + "/", 1)[1] / "peach_env.pth").write_text(
+        f"{here}\n{ROOT}\n{ROOT / 'plugins'}\n"
     )
-    env = {**os.environ, "PYTHONPATH": str(site)}
+    p = subprocess.run(
+        [py, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", str(TEMPLATE)],
+        capture_output=True,
+        text=True,
+    )
+    assert p.returncode == 0, p.stderr[-2000:]
+    t = subprocess.run(
+        [py, "-m", "pytest", "-q", "-p", "no:cacheprovider", str(TEMPLATE / "tests")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+    )
+    assert t.returncode == 0, t.stdout[-2000:]
     run = tmp_path / "run"
     p = subprocess.run(
         [
-            str(BIN / "peach-train"),
+            py,
+            "-m",
+            "peach.cli.train",
             "preset=tiny",
             "trainer.progress=false",
             "logger=csv",
@@ -39,10 +59,10 @@ def test_entry_point_encoder_without_yaml_trains(tiny_data, tmp_path):
             "+encoder.hparams.hidden=32",
             f"hydra.run.dir={run}",
         ],
-        env=env,
         capture_output=True,
         text=True,
         timeout=300,
+        cwd=tmp_path,
     )
     assert p.returncode == 0, p.stderr[-3000:]
     m = json.loads((run / "metrics.json").read_text())

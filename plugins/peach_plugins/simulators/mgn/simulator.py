@@ -155,7 +155,7 @@ class MgnSimulator(Simulator):
         error is averaged over the sample's predicted nodes, dims and frames, then over samples.
         In training mode the normalisers accumulate the batch statistics first.
         """
-        pos, latent = self._check(target, latent)
+        pos, load, latent = self._check(target, latent)
         B, T, N, D = pos.shape
         if T < 2:
             raise ValueError("training_loss needs at least two frames")
@@ -178,9 +178,8 @@ class MgnSimulator(Simulator):
         first = (t_idx == 0)[:, :, None, None]
         x_prev = torch.where(first, x_t, x_prev)  # zero velocity at t = 0, as in the rollout
         target_vel = x_next - x_t  # the clean next state from the noisy current one
-        load = None
-        if self.spec.has_load:
-            load = self._flat(target.node_load.to(pos.dtype)[b_idx, t_idx])
+        if load is not None:
+            load = self._flat(load[b_idx, t_idx])
 
         graph, mesh_rel = self._graph_inputs(target, pos)
         dyn, world = self._step_inputs(self._flat(x_t), self._flat(x_prev), load, graph)
@@ -201,14 +200,13 @@ class MgnSimulator(Simulator):
 
     def rollout(self, target: TargetBatch, latent: Tensor | None) -> Tensor:
         """Autoregressive prediction [B, T, N, D] from frame 0; known nodes imposed every step."""
-        pos, latent = self._check(target, latent)
+        pos, load, latent = self._check(target, latent)
         B, T, N, D = pos.shape
         ctx = self._context(target, latent, *self._graph_inputs(target, pos))
         node_type = torch.where(target.node_mask, target.node_type, 0)[:, :, None]  # [B, N, 1]
         clamped, collider = node_type == CLAMPED, node_type == COLLIDER
         real = target.node_mask[:, :, None]
         mean, std = self.output_normalizer.mean, self.output_normalizer.std
-        load = target.node_load.to(pos.dtype) if self.spec.has_load else None
         x0 = pos[:, 0]  # [B, N, D], padding zeroed
         x_prev = x_cur = x0
         frames = [x0]
@@ -243,7 +241,7 @@ class MgnSimulator(Simulator):
         the spec has one.  The graph, node types and x0 come from ``target``.  Rigid nodes get
         their sample's common velocity.  Does not touch the normalisers.
         """
-        pos, latent = self._check(target, latent)
+        pos, _, latent = self._check(target, latent)
         B, _, N, D = pos.shape
         K = x_cur.shape[1]
         if self.spec.has_load and load is None:
@@ -258,8 +256,11 @@ class MgnSimulator(Simulator):
         return vel.view(B, N, K, D).transpose(1, 2)
 
     # ---- internals -----------------------------------------------------------------------
-    def _check(self, target: TargetBatch, latent: Tensor | None) -> tuple[Tensor, Tensor | None]:
-        """Positions with padded nodes zeroed (always finite) and the validated latent."""
+    def _check(
+        self, target: TargetBatch, latent: Tensor | None
+    ) -> tuple[Tensor, Tensor | None, Tensor | None]:
+        """Positions and load with padded nodes zeroed (finite, so that no NaN in padding can
+        reach a gradient) and the validated latent."""
         pos = target.mesh_pos
         B, _, _, D = pos.shape
         if D != self.spec.dim:
@@ -273,8 +274,13 @@ class MgnSimulator(Simulator):
             latent = latent.to(pos.dtype)
         else:
             latent = None
-        pos = torch.where(target.node_mask[:, None, :, None], pos, torch.zeros_like(pos))
-        return pos, latent
+        real = target.node_mask[:, None, :, None]
+        pos = torch.where(real, pos, torch.zeros_like(pos))
+        load = None
+        if self.spec.has_load:
+            load = target.node_load.to(pos.dtype)
+            load = torch.where(real, load, torch.zeros_like(load))
+        return pos, load, latent
 
     @staticmethod
     def _flat(x: Tensor) -> Tensor:

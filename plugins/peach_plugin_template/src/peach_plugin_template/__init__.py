@@ -1,0 +1,1 @@
+"""A template peach plugin package."""
