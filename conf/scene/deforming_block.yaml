@@ -1,6 +1,7 @@
 # Deforming Block (2D): trapezoid block, rigid circular collider, Poisson ratio varies.
 name: deforming_block
 dim: 2
+mgn_noise: 7.0e-4     # MeshGraphNets training noise (normalised coordinates; paper: 7e-4)
 collider_radius: 1.0  # collider-object graph edges: within this many median edge lengths
 
 # Model sizes per preset: no bigger than the scene needs (docs/results/deforming_block_demo.md).
