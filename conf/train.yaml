@@ -9,6 +9,7 @@ defaults:
   - aggregator: softmax
   - simulator: mango
   - aux: both
+  - augment: default
   - method: peach
   - trainer: default
   - logger: default

@@ -17,7 +17,12 @@ import sys
 import time
 from pathlib import Path
 
-RUNS = (("peach", ["method=peach", "aux=both"]), ("no_context", ["method=no_context"]))
+# The demo measures accuracy on clean simulated clouds; the sensor-artifact augmentation
+# (on by default, meant for real depth data) is off so the recorded result stays comparable.
+RUNS = (
+    ("peach", ["method=peach", "aux=both", "augment=none"]),
+    ("no_context", ["method=no_context", "augment=none"]),
+)
 OWN = ("data_dir", "jobs", "runs_dir")
 
 

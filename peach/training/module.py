@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import inspect
+from dataclasses import replace
 from typing import Any
 
 import lightning as L
 import torch
 from torch import Tensor, nn
 
+from peach.data.augment import Augment
 from peach.data.batch import TaskBatch
 from peach.errors import ConfigError
 from peach.interfaces import EncoderOutput, ModelSpec, masked_rollout_mse
@@ -39,7 +41,13 @@ class PeachModule(L.LightningModule):
     """
 
     def __init__(
-        self, model_cfg: dict, spec: dict, stats: dict, optim: dict, detect_nan: bool = True
+        self,
+        model_cfg: dict,
+        spec: dict,
+        stats: dict,
+        optim: dict,
+        detect_nan: bool = True,
+        augment: dict | None = None,
     ) -> None:
         super().__init__()
         self.save_hyperparameters()
@@ -80,6 +88,12 @@ class PeachModule(L.LightningModule):
             self.aux[name] = cls(self.spec, latent_dim=d, **_accepted(cls, {**extra, **kw}))
         self.optim = optim
         self.detect_nan = detect_nan
+        # sensor-artifact augmentation applies to point-cloud encoders, in training only
+        aug = dict(augment or {"enabled": False})
+        aug["enabled"] = bool(aug.get("enabled", True)) and self.encoder.consumes == "points"
+        self.augment = Augment(
+            **{k: tuple(v) if isinstance(v, list) else v for k, v in aug.items()}
+        )
 
     # ---- model ---------------------------------------------------------------------------
     def encode(self, batch: TaskBatch) -> tuple[EncoderOutput, Tensor | None]:
@@ -113,6 +127,8 @@ class PeachModule(L.LightningModule):
             sampler.epoch = self.current_epoch  # same order after a resume
 
     def training_step(self, batch: TaskBatch, batch_idx: int) -> Tensor:
+        if self.augment.enabled:
+            batch = replace(batch, context=self.augment(batch.context))
         losses = self.losses(batch)
         if self.detect_nan and not torch.isfinite(losses["total"]):
             raise NonFiniteLossError(

@@ -139,6 +139,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             "lr_schedule": str(tr.lr_schedule),
         },
         detect_nan=bool(tr.detect_nan),
+        augment=OmegaConf.to_container(cfg.augment, resolve=True),
     )
     consumes = model.encoder.consumes
     datasets = {
