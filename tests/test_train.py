@@ -122,7 +122,9 @@ def test_no_context_method(tiny_data, tmp_path):
     assert m["test"]["param_mse"] is None
 
 
-@pytest.mark.parametrize("method", ["oracle", "mango", "oracle_mgn", "no_context_mgn", "gnn"])
+@pytest.mark.parametrize(
+    "method", ["oracle", "mango", "oracle_mgn", "no_context_mgn", "gnn", "pstnet"]
+)
 def test_baseline_methods_train(tiny_data, tmp_path, method):
     _train(tiny_data, tmp_path, f"method={method}")
     m = json.loads((tmp_path / "metrics.json").read_text())

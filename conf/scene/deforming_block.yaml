@@ -10,7 +10,7 @@ sizes:
     latent_dim: 16
     encoder_width: 16
     tokenizer_widths: [16, 16, 32]
-    frame_stride: 4
+    frame_stride: 1
     points_per_frame: 32
     simulator_width: 16
     simulator_blocks: 1

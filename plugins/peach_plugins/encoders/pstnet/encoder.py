@@ -1,0 +1,189 @@
+"""PSTNet baseline encoder: point spatio-temporal convolutions on the observed frame sequence.
+
+Each context trajectory (K observed frames of P points in D = 2 or 3 dims) is a sequence of
+point clouds; four PST convolutions (``pst_conv.PSTConv``) follow the table of the paper's
+baseline (FACTS.md, "PSTNet (baseline encoder)"), r = ``radius``:
+
+    layer  in -> mid -> out     radius  temporal kernel  spatial stride  temporal stride  padding
+    1      0  -> 16  -> 32      r       1                2               1                (0, 0)
+    2      32 -> 48  -> 64      2r      3                2               2                (1, 0)
+    3      64 -> 96  -> 128     4r      3                2               1                (1, 0)
+    4      128 -> 192 -> 256    4r      1                2               1                (0, 0)
+
+(``-`` in the paper's table: stride 1, no padding.)  Head: max over the points and frames of the
+last layer -> ``Linear(256 -> latent_dim)``.  With K = 26 frames of P = 512 points the layers
+give 26 x 256, 13 x 128, 12 x 64 and 12 x 32 anchors (frames x points).
+
+Choices beyond the table, all documented where they are made:
+
+* point types: the first layer's ``in = 0`` means coordinates only; we add the one-hot point
+  type (``n_point_types`` channels, object / collider) as its input features, so layer 1 is
+  ``n_point_types -> 16 -> 32``;
+* PSTNet's additive operator (``W_d (x_n - x_a) + W_f f_n``), max spatial pooling, BatchNorm +
+  ReLU after the spatial pooling and after the temporal convolution, replicate temporal
+  padding, FPS started at index 0 (``fps_start="first"``) and index 0 for an anchor without
+  any point within the radius in some frame of its window (``empty_neighbourhood="index0"``),
+  which is what the PointNet++ kernels used by the official implementation do;
+* frame times (``ContextBatch.pc_time``) are not used: PSTNet sees the frame order only.
+
+Optional CPU-size subsampling, as in the PEACH encoder: every ``frame_stride``-th observed
+frame and an FPS subset of ``points_per_frame`` points per frame.  The sequence must keep at
+least 4 frames for the default layers.
+
+Padded contexts (``mask`` False) are not encoded at all (zero latents); this also keeps them out
+of the BatchNorm statistics, so they cannot influence the real contexts.  No patch tokens are
+returned (``EncoderOutput.tokens`` is None): PSTNet has no space-time tokens for the SDF head.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import torch.nn.functional as F
+from torch import Tensor, nn
+
+from peach.data.batch import TaskBatch
+from peach.errors import ConfigError, DataError
+from peach.interfaces.encoder import ContextEncoder, EncoderOutput
+from peach.interfaces.spec import ModelSpec
+from peach_plugins.encoders.peach_encoder.patches import batched_gather
+from peach_plugins.encoders.pstnet.ball_query import EMPTY_MODES
+from peach_plugins.encoders.pstnet.pst_conv import FPS_STARTS, PSTConv, fps
+
+# (radius multiple, temporal kernel, spatial stride, temporal stride, temporal padding)
+LAYOUT = (
+    (1.0, 1, 2, 1, (0, 0)),
+    (2.0, 3, 2, 2, (1, 0)),
+    (4.0, 3, 2, 1, (1, 0)),
+    (4.0, 1, 2, 1, (0, 0)),
+)
+
+
+class PstnetEncoder(ContextEncoder):
+    """Point-cloud trajectories ``[B, C, K, P, D]`` -> latents ``[B, C, latent_dim]``."""
+
+    consumes = "points"
+
+    def __init__(
+        self,
+        spec: ModelSpec,
+        radius: float = 0.1,
+        n_samples: int = 16,
+        frame_stride: int = 1,
+        points_per_frame: int | None = None,
+        n_point_types: int = 2,
+        mid_widths: Sequence[int] = (16, 48, 96, 192),
+        out_widths: Sequence[int] = (32, 64, 128, 256),
+        fps_start: str = "first",
+        empty_neighbourhood: str = "index0",
+        fps_backend: str = "auto",
+    ) -> None:
+        super().__init__(spec)
+        if self.latent_dim <= 0:
+            raise ConfigError("the pstnet encoder needs spec.latent_dim > 0")
+        if radius <= 0:
+            raise ConfigError(f"radius must be > 0, got {radius}")
+        if n_samples < 1 or frame_stride < 1 or n_point_types < 1:
+            raise ConfigError("n_samples, frame_stride and n_point_types must be >= 1")
+        if points_per_frame is not None and points_per_frame < 1:
+            raise ConfigError(f"points_per_frame must be >= 1 or None, got {points_per_frame}")
+        if len(mid_widths) != len(LAYOUT) or len(out_widths) != len(LAYOUT):
+            raise ConfigError(f"mid_widths and out_widths need {len(LAYOUT)} entries each")
+        if fps_start not in FPS_STARTS:
+            raise ConfigError(f"fps_start must be one of {FPS_STARTS}, got {fps_start!r}")
+        if empty_neighbourhood not in EMPTY_MODES:
+            raise ConfigError(
+                f"empty_neighbourhood must be one of {EMPTY_MODES}, got {empty_neighbourhood!r}"
+            )
+        self.radius = float(radius)
+        self.n_samples = int(n_samples)
+        self.frame_stride = int(frame_stride)
+        self.points_per_frame = None if points_per_frame is None else int(points_per_frame)
+        self.n_point_types = int(n_point_types)
+        self.fps_start = fps_start
+        self.fps_backend = fps_backend
+
+        layers, in_dim = [], self.n_point_types
+        for (mult, kt, ss, ts, pad), mid, out in zip(LAYOUT, mid_widths, out_widths, strict=True):
+            layers.append(
+                PSTConv(
+                    spec.dim,
+                    in_dim,
+                    int(mid),
+                    int(out),
+                    radius=mult * self.radius,
+                    n_samples=self.n_samples,
+                    temporal_kernel=kt,
+                    spatial_stride=ss,
+                    temporal_stride=ts,
+                    temporal_padding=pad,
+                    fps_start=fps_start,
+                    empty_neighbourhood=empty_neighbourhood,
+                    fps_backend=fps_backend,
+                )
+            )
+            in_dim = int(out)
+        self.layers = nn.ModuleList(layers)
+        self.head = nn.Linear(in_dim, self.latent_dim)
+        if self.n_frames_out(self.n_frames_in(spec.n_observed)) < 1:
+            raise ConfigError(
+                f"{spec.n_observed} observed frames with frame_stride {frame_stride} leave "
+                f"{self.n_frames_in(spec.n_observed)} frames, too few for the PSTNet layers"
+            )
+
+    def n_frames_in(self, n_observed: int) -> int:
+        """Frames entering the first layer: every ``frame_stride``-th of ``n_observed``."""
+        return -(-n_observed // self.frame_stride)
+
+    def n_frames_out(self, n_frames: int) -> int:
+        """Frames leaving the last layer for ``n_frames`` entering the first."""
+        for layer in self.layers:
+            n_frames = layer.n_output_frames(n_frames)
+        return n_frames
+
+    def sequences(self, batch: TaskBatch) -> tuple[Tensor, Tensor, Tensor]:
+        """The (subsampled) frame sequences of the real contexts: ``pos [G, K', P', D]``,
+        ``types [G, K', P']`` and ``rows [G]`` (indices into the flattened ``B * C`` contexts)."""
+        ctx = batch.context
+        pos, typ, mask = ctx.pc_pos, ctx.pc_type, ctx.mask
+        if pos.dim() != 5 or pos.shape[-1] != self.spec.dim:
+            raise DataError(f"pc_pos must be [B, C, K, P, {self.spec.dim}], got {tuple(pos.shape)}")
+        if typ.shape != pos.shape[:-1] or mask.shape != pos.shape[:2]:
+            raise DataError(
+                f"pc_type {tuple(typ.shape)} / mask {tuple(mask.shape)} do not match pc_pos "
+                f"{tuple(pos.shape)}"
+            )
+        b, c, _, p, d = pos.shape
+        s = self.frame_stride
+        if s > 1:
+            pos, typ = pos[:, :, ::s], typ[:, :, ::s]
+        k = pos.shape[2]
+        rows = mask.reshape(-1).nonzero().squeeze(1)
+        g = rows.numel()
+        pos = pos.reshape(b * c, k, p, d).index_select(0, rows)
+        typ = typ.reshape(b * c, k, p).index_select(0, rows)
+        ppf = self.points_per_frame
+        if ppf is not None and ppf < p and g > 0:
+            frames = pos.reshape(g * k, p, d)
+            sub = fps(frames, ppf, self.fps_start, self.fps_backend)  # [G*K', P']
+            pos = batched_gather(frames, sub).reshape(g, k, ppf, d)
+            typ = batched_gather(typ.reshape(g * k, p), sub).reshape(g, k, ppf)
+        return pos, typ, rows
+
+    def encode_sequences(self, pos: Tensor, types: Tensor) -> Tensor:
+        """``pos [G, K, P, D]``, ``types [G, K, P]`` -> latents ``[G, latent_dim]``."""
+        if self.n_frames_out(pos.shape[1]) < 1:
+            raise DataError(f"{pos.shape[1]} frames are too few for the PSTNet layers")
+        onehot = F.one_hot(types.clamp(0, self.n_point_types - 1), self.n_point_types)
+        xyz, feat = pos, onehot.to(pos.dtype)
+        for layer in self.layers:
+            xyz, feat = layer(xyz, feat)
+        return self.head(feat.amax(dim=(1, 2)))  # max over frames and points
+
+    def forward(self, batch: TaskBatch) -> EncoderOutput:
+        b, c = batch.context.mask.shape
+        pos, types, rows = self.sequences(batch)
+        out = pos.new_zeros(b * c, self.latent_dim)
+        if rows.numel() > 0:
+            out = out.index_copy(0, rows, self.encode_sequences(pos, types))
+        return EncoderOutput(latents=out.reshape(b, c, self.latent_dim))
