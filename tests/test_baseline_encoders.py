@@ -6,16 +6,8 @@ the generic contract (build, forward, backward, save/load) is in tests/test_plug
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
-
 import pytest
 import torch
-
-try:
-    import peach_plugins  # noqa: F401
-except ImportError:  # not installed: use the source tree
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
 
 from peach.data.batch import TaskBatch
 from peach.data.random_batch import random_task_batch

@@ -2,42 +2,25 @@
 
 from __future__ import annotations
 
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 import torch
 
-try:
-    import peach_plugins  # noqa: F401
-except ModuleNotFoundError:  # plugins/ not installed yet: use the checkout
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
-
-from peach.data.batch import TargetBatch  # noqa: E402
-from peach.data.random_batch import random_task_batch  # noqa: E402
-from peach.interfaces.simulator import Simulator, masked_rollout_mse  # noqa: E402
-from peach.interfaces.spec import ModelSpec  # noqa: E402
-from peach_plugins.simulators.mango import MangoSimulator  # noqa: E402
-from peach_plugins.simulators.mango.features import SplitLinear  # noqa: E402
-from peach_plugins.simulators.mango.graph_ops import (  # noqa: E402
+from peach.data.batch import TargetBatch
+from peach.data.random_batch import random_task_batch
+from peach.interfaces.simulator import Simulator, masked_rollout_mse
+from peach.interfaces.spec import ModelSpec
+from peach_plugins.simulators.mango import MangoSimulator
+from peach_plugins.simulators.mango.features import SplitLinear
+from peach_plugins.simulators.mango.graph_ops import (
     flatten_graph,
     gather_pair_sum,
     scatter_mean,
 )
-from peach_plugins.simulators.mango.time_embedding import SinusoidalTimeEmbedding  # noqa: E402
+from peach_plugins.simulators.mango.time_embedding import SinusoidalTimeEmbedding
 
 LATENT = 8
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """These graphs are tiny: one thread is fastest, and two threads on a shared 2-core machine
-    stall on OpenMP barriers whenever another process holds a core (20x slower)."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 def make_spec(has_load: bool = False, n_frames: int = 8) -> ModelSpec:

@@ -4,35 +4,19 @@ normalisers, save/load, gradients and a small overfit."""
 from __future__ import annotations
 
 import io
-import sys
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 import torch
 
-try:
-    import peach_plugins  # noqa: F401
-except ModuleNotFoundError:  # plugins/ not installed yet: use the checkout
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
-
-from peach.data.batch import TargetBatch  # noqa: E402
-from peach.data.random_batch import random_task_batch  # noqa: E402
-from peach.interfaces.simulator import Simulator, masked_rollout_mse  # noqa: E402
-from peach.interfaces.spec import ModelSpec  # noqa: E402
-from peach_plugins.simulators.mgn import MgnSimulator  # noqa: E402
-from peach_plugins.simulators.mgn.normalizer import OnlineNormalizer  # noqa: E402
+from peach.data.batch import TargetBatch
+from peach.data.random_batch import random_task_batch
+from peach.interfaces.simulator import Simulator, masked_rollout_mse
+from peach.interfaces.spec import ModelSpec
+from peach_plugins.simulators.mgn import MgnSimulator
+from peach_plugins.simulators.mgn.normalizer import OnlineNormalizer
 
 LATENT = 8
-
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    """Tiny graphs: one thread is fastest and does not fight other jobs for the cores."""
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
 
 
 def make_spec(has_load: bool = False, n_frames: int = 8) -> ModelSpec:

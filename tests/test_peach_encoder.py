@@ -4,17 +4,10 @@ FPS / KNN / Fourier building blocks against brute-force references."""
 from __future__ import annotations
 
 import math
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
-
-try:
-    import peach_plugins  # noqa: F401
-except ImportError:  # not installed: use the source tree
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "plugins"))
 
 from peach.data.random_batch import random_task_batch
 from peach.interfaces.spec import ModelSpec
