@@ -190,3 +190,22 @@ def test_missing_data_is_built(tmp_path):
     _train(data, tmp_path / "run", "method=no_context")
     assert (data / "deforming_block" / "tiny" / "train.h5").exists()
     assert (tmp_path / "run" / "metrics.json").exists()
+
+
+def test_ood_split_trains_in_the_middle_and_tests_on_the_tails(tmp_path):
+    import numpy as np
+
+    from peach_plugins.scenes.deforming_block import OOD_CUTS
+
+    data = tmp_path / "ood"
+    _train(data, tmp_path / "run", "preset=tiny_ood", "method=no_context")
+    d = data / "deforming_block" / "tiny_ood"
+    assert sorted(p.name for p in d.glob("*.h5")) == ["test_ood.h5", "train.h5", "val.h5"]
+    lo, hi = OOD_CUTS
+    for split in ("train", "val", "test_ood"):
+        with h5py.File(d / f"{split}.h5", "r") as f:
+            nu = np.array([f[t].attrs["params"][0] for t in f])
+        inside = (nu >= lo) & (nu <= hi)
+        assert inside.all() if split != "test_ood" else not inside.any()
+    m = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert m["test_split"] == "test_ood" and set(m["test"]["rollout_mse"]) == {"1", "2"}

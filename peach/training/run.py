@@ -30,10 +30,10 @@ def atomic_write_text(path: Path, text: str) -> None:
 
 
 def ensure_data(cfg: DictConfig) -> dict[str, Path]:
-    """Paths of the train/val/test files, generating the dataset when any is missing."""
+    """Paths of every split of the configured dataset, generating it when any is missing."""
     scene, preset = str(cfg.scene.name), str(cfg.preset.data)
-    SCENES.get(scene)  # unknown scene names list the registered ones
-    paths = {s: split_path(cfg.data_dir, scene, preset, s) for s in ("train", "val", "test")}
+    splits = list(SCENES.get(scene)().preset(preset).tasks)  # unknown names list the choices
+    paths = {s: split_path(cfg.data_dir, scene, preset, s) for s in splits}
     if not all(p.exists() for p in paths.values()):
         from peach.data.generate import generate
 
@@ -47,6 +47,11 @@ def ensure_data(cfg: DictConfig) -> dict[str, Path]:
             progress=bool(cfg.trainer.progress),
             log=log.info,
         )
+    for need in ("train", "val"):
+        if need not in paths:
+            raise ConfigError(f"dataset preset {preset!r} of {scene!r} has no {need!r} split")
+    if not {"test", "test_ood"} & set(paths):
+        raise ConfigError(f"dataset preset {preset!r} of {scene!r} has no test split")
     return paths
 
 
@@ -125,7 +130,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             f"{tr.context_min}/{tr.context_max}"
         )
     n_ctx_max = max(tr.test_context_sizes)
-    for s in ("val", "test"):  # refuse impossible context sizes before training starts
+    eval_splits = [s for s in ("test", "test_ood") if s in stores]
+    for s in ("val", *eval_splits):  # refuse impossible context sizes before training starts
         eval_episodes(stores[s], n_ctx_max, n_ctx_max, 1)
 
     model = PeachModule(
@@ -220,16 +226,21 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             state = torch.load(best, map_location="cpu", weights_only=True)
             model.load_state_dict(state["state_dict"])
         model.to(trainer.strategy.root_device)
-        test = evaluate(
-            model,
-            datasets["test"],
-            list(tr.test_context_sizes),
-            batch_size=int(tr.batch_size),
-            max_targets=tr.max_test_targets,
-            n_context_max=n_ctx_max,
-            progress=bool(tr.progress),
-        )
-        speed = measure_speed(model, datasets["test"], [1, n_ctx_max])
+        results = {
+            s: evaluate(
+                model,
+                datasets[s],
+                list(tr.test_context_sizes),
+                batch_size=int(tr.batch_size),
+                max_targets=tr.max_test_targets,
+                n_context_max=n_ctx_max,
+                progress=bool(tr.progress),
+            )
+            for s in eval_splits
+        }
+        # "test" is the contract's key; an OOD-only dataset reports its test_ood split there
+        test = results[eval_splits[0]]
+        speed = measure_speed(model, datasets[eval_splits[0]], [1, n_ctx_max])
         metrics = {
             "scene": scene,
             "method": tags["method"],
@@ -242,6 +253,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             "n_params": model.n_params(),
             "train": {"steps": int(trainer.global_step), "wall_s": round(wall, 2)},
             "test": test,
+            "test_split": eval_splits[0],
+            **{s: results[s] for s in eval_splits[1:]},
             "speed": speed,
             "best_checkpoint": str(Path(best).relative_to(run_dir)) if best else None,
         }
@@ -250,7 +263,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             lg.log_metrics(
                 {f"test/rollout_mse_C{c}": v for c, v in test["rollout_mse"].items()}
                 | {
-                    "test/encode_ms_C8": speed["encode_ms"][str(n_ctx_max)],
+                    f"test/encode_ms_C{n_ctx_max}": speed["encode_ms"][str(n_ctx_max)],
                     "test/rollout_ms": speed["rollout_ms"],
                 },
                 step=trainer.global_step,

@@ -13,6 +13,8 @@ from peach.sensing import Camera2D, observe_2d, sdf_targets_2d
 from peach_plugins.scenes.deforming_block.physics import simulate_block
 
 NU_RANGE = (-0.9, 0.49)
+# OOD split: the middle half of the range for training; the outer quarters for test_ood
+OOD_CUTS = (-0.9 + 0.25 * 1.39, -0.9 + 0.75 * 1.39)  # (-0.5525, 0.1425)
 # Two oblique cameras (left and right, above the block): one alone misses a whole side.
 CAMERAS = (
     Camera2D(position=(-2.0, 2.2), look_at=(0.0, 0.7), fov_deg=70.0, n_rays=2048),
@@ -53,11 +55,32 @@ class DeformingBlock(Scene):
             n_sdf_queries=256,
         ),
     }
+    # The out-of-distribution split (paper, appendix): train/val from the middle of the
+    # Poisson range, test_ood from both tails; each in its own data directory
+    # (<data_dir>/deforming_block/<preset>_ood/).
+    presets |= {
+        f"{name}_ood": ScenePreset(
+            tasks={"train": p.tasks["train"], "val": p.tasks["val"], "test_ood": p.tasks["test"]},
+            trajectories_per_task=p.trajectories_per_task,
+            n_points=p.n_points,
+            n_sdf_queries=p.n_sdf_queries,
+            options={**p.options, "ood": True},
+        )
+        for name, p in presets.items()
+    }
 
     def sample_params(
         self, rng: np.random.Generator, split: str, preset: ScenePreset
     ) -> np.ndarray:
-        return np.array([rng.uniform(*NU_RANGE)])
+        if not preset.options.get("ood"):
+            return np.array([rng.uniform(*NU_RANGE)])
+        lo, hi = OOD_CUTS
+        if split == "test_ood":  # uniform over the two tails together
+            u = rng.uniform(0.0, (lo - NU_RANGE[0]) + (NU_RANGE[1] - hi))
+            return np.array(
+                [NU_RANGE[0] + u if u < lo - NU_RANGE[0] else hi + u - (lo - NU_RANGE[0])]
+            )
+        return np.array([rng.uniform(lo, hi)])
 
     def generate_trajectory(
         self, params: np.ndarray, rng: np.random.Generator, preset: ScenePreset
