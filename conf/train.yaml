@@ -13,8 +13,9 @@ defaults:
   - method: peach
   - trainer: default
   - logger: default
+  - _self_             # before the groups below, so they may override its values
+  - model_size: null
   - experiment: null
-  - _self_
 
 seed: 0
 data_dir: data            # datasets live in <data_dir>/<scene>/<preset.data>/<split>.h5
@@ -22,6 +23,9 @@ data_jobs: 2              # processes used to build missing data
 experiment_name: default  # groups runs in wandb and in runs/
 ckpt_path: null           # resume a killed run from this checkpoint
 num_threads: 1            # torch intra-op threads (1 was fastest on the 2-core CPU)
+jobs: 2                   # parallel jobs of a sweep with the joblib launcher (experiments)
+skip_existing: true       # a run whose metrics.json exists is not trained again
+model_size_name: default
 
 # The scene's per-preset model sizes; encoder/simulator configs read from here.
 sizes: ${scene.sizes.${preset.name}}
@@ -29,11 +33,16 @@ sizes: ${scene.sizes.${preset.name}}
 hydra:
   run:
     dir: runs/${experiment_name}/${scene.name}/${hydra:runtime.choices.method}_aux-${hydra:runtime.choices.aux}_seed${seed}
+  # No timestamp: re-running a sweep finds its finished jobs and skips them.
   sweep:
-    dir: multirun/${experiment_name}/${now:%Y-%m-%d_%H-%M-%S}
-    subdir: ${hydra.job.num}_${scene.name}_${hydra:runtime.choices.method}_aux-${hydra:runtime.choices.aux}_seed${seed}
+    dir: multirun/${experiment_name}
+    subdir: ${hydra.job.override_dirname}
   job:
     chdir: false
+    config:
+      override_dirname:
+        exclude_keys: [experiment, data_dir, data_jobs, jobs, logger, trainer.progress,
+                       skip_existing, num_threads, hydra.sweep.dir]
   job_logging:
     root:
       level: INFO

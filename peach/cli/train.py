@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import sys
 from pathlib import Path
 
@@ -42,13 +43,21 @@ def _main(cfg: DictConfig) -> float | None:
     from peach.training.run import train_and_evaluate
 
     run_dir = Path(HydraConfig.get().runtime.output_dir)
+    done = run_dir / "metrics.json"
+    if cfg.skip_existing and done.exists():
+        print(f"peach-train: {done} exists, skipping (skip_existing=false retrains)")
+        return json.loads(done.read_text())["test"]["rollout_mse"].get("8")
+    multirun = HydraConfig.get().mode.name == "MULTIRUN"
     try:
         metrics = train_and_evaluate(cfg, run_dir)
-    except (PeachError, NonFiniteLossError) as exc:
-        print(f"peach-train: error: {exc}", file=sys.stderr)
-        if HydraConfig.get().mode.name == "MULTIRUN":
-            raise  # the launcher records the failed job
-        sys.exit(2)
+    except Exception as exc:
+        if multirun:  # the launcher goes on with the other jobs and reports this one
+            (run_dir / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
+            raise
+        if isinstance(exc, PeachError | NonFiniteLossError):
+            print(f"peach-train: error: {exc}", file=sys.stderr)
+            sys.exit(2)
+        raise
     mse = metrics["test"]["rollout_mse"]
     c = max(mse, key=int)
     print(f"peach-train: {run_dir}: test rollout MSE (C={c}) = {mse[c]:.4g}")

@@ -1,0 +1,268 @@
+"""Find run outputs and read them into :class:`Run` records.
+
+A report input is a run directory, a folder searched recursively (a sweep, several sweeps) or
+a metrics file itself. Every file whose name ends in ``metrics.json`` counts: the contract's
+``<run_dir>/metrics.json`` as well as the collected copies ``peach_metrics.json`` or
+``no_context_metrics.json`` kept side by side in one folder (``docs/results/...``).
+
+The run's resolved Hydra config supplies what ``metrics.json`` does not hold (model size,
+augmentation on/off, experiment name). It is ``config.yaml`` (or ``.hydra/config.yaml``) next to
+a ``metrics.json``, and ``<prefix>config.yaml`` next to a ``<prefix>metrics.json``. Without a
+config the model size falls back to the preset name in the metrics and augmentation to "n/a".
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from peach.errors import PeachError
+
+METRICS_SUFFIX = "metrics.json"
+
+
+class ReportInputError(PeachError):
+    """A report input path does not exist or holds no metrics file."""
+
+
+@dataclass(frozen=True)
+class GroupKey:
+    """What makes runs replicates of each other: everything but the seed."""
+
+    scene: str
+    method: str
+    aux: str
+    augment: bool | None
+    size: str
+
+    def sort_key(self) -> tuple:
+        return (self.scene, self.method, self.aux, {True: 0, None: 1, False: 2}[self.augment], self.size)
+
+
+@dataclass(frozen=True)
+class Run:
+    """One training run, as far as the report needs it."""
+
+    metrics_path: Path
+    scene: str  # scene name plus " (<split>)" when the test set was not the "test" split
+    method: str
+    aux: str
+    augment: bool | None
+    size: str
+    seed: int | None
+    experiment: str | None
+    rollout_mse: dict[int, float]  # context size -> full-rollout MSE
+    per_step: tuple[float, ...] | None = None
+    encode_ms: dict[int, float] | None = None
+    rollout_ms: float | None = None
+    device: str | None = None
+    n_params: int | None = None
+    base_scene: str = ""
+    config_path: Path | None = None
+
+    @property
+    def run_dir(self) -> Path:
+        return self.metrics_path.parent
+
+    @property
+    def key(self) -> GroupKey:
+        return GroupKey(self.scene, self.method, self.aux, self.augment, self.size)
+
+    @property
+    def inference_ms(self) -> float | None:
+        """Encoding the largest measured context plus one rollout (ms per trajectory)."""
+        if not self.encode_ms or self.rollout_ms is None:
+            return None
+        return self.encode_ms[max(self.encode_ms)] + self.rollout_ms
+
+
+@dataclass(frozen=True)
+class Skipped:
+    path: Path
+    reason: str
+
+
+@dataclass
+class Collection:
+    inputs: list[Path]
+    runs: list[Run] = field(default_factory=list)
+    skipped: list[Skipped] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+
+
+def find_metrics_files(paths) -> list[Path]:
+    """Every ``*metrics.json`` under ``paths`` (sorted, each once).
+
+    Raises :class:`ReportInputError` naming every path that does not exist or holds none.
+    """
+    found: dict[Path, None] = {}
+    bad: list[str] = []
+    for p in map(Path, paths):
+        if not p.exists():
+            bad.append(f"{p}: no such file or directory")
+        elif p.is_file():
+            if p.name.endswith(METRICS_SUFFIX):
+                found.setdefault(p.resolve())
+            else:
+                bad.append(f"{p}: not a metrics file (its name must end in {METRICS_SUFFIX!r})")
+        else:
+            files = sorted(f for f in p.rglob(f"*{METRICS_SUFFIX}") if f.is_file())
+            if not files:
+                bad.append(f"{p}: holds no metrics.json (nor any *{METRICS_SUFFIX})")
+            for f in files:
+                found.setdefault(f.resolve())
+    if bad:
+        raise ReportInputError("; ".join(bad))
+    return list(found)
+
+
+def collect(paths) -> Collection:
+    """Read every run under ``paths``; unreadable or incomplete files are listed as skipped."""
+    paths = [Path(p) for p in paths]
+    if not paths:
+        raise ReportInputError("no run directory given")
+    out = Collection(inputs=paths)
+    for f in find_metrics_files(paths):
+        result = load_run(f, out.warnings)
+        (out.runs if isinstance(result, Run) else out.skipped).append(result)
+    return out
+
+
+def config_path_for(metrics_path: Path) -> Path | None:
+    """The run's resolved config next to its metrics file, if there is one."""
+    d, name = metrics_path.parent, metrics_path.name
+    if name == METRICS_SUFFIX:
+        candidates = [d / "config.yaml", d / ".hydra" / "config.yaml"]
+    else:
+        candidates = [d / f"{name[: -len(METRICS_SUFFIX)]}config.yaml"]
+    return next((c for c in candidates if c.is_file()), None)
+
+
+def _get(d, *keys):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return None
+        d = d[k]
+    return d
+
+
+def _number(x) -> float | None:
+    if isinstance(x, bool) or not isinstance(x, int | float):
+        return None
+    return float(x)
+
+
+def _by_context(d) -> dict[int, float] | None:
+    """``{"1": 0.1, "8": 0.2}`` -> ``{1: 0.1, 8: 0.2}``; None if it is not such a mapping."""
+    if not isinstance(d, dict) or not d:
+        return None
+    out = {}
+    for k, v in d.items():
+        try:
+            c = int(k)
+        except (TypeError, ValueError):
+            return None
+        if _number(v) is None:
+            return None
+        out[c] = float(v)
+    return dict(sorted(out.items()))
+
+
+def size_label(config: dict | None, metrics: dict) -> str:
+    """``enc64-sim48x8`` from the config's ``sizes``; else ``preset-<name>``; else ``default``."""
+    sizes = _get(config, "sizes")
+    if isinstance(sizes, dict):
+        enc, sim, blocks = (
+            sizes.get("encoder_width"),
+            sizes.get("simulator_width"),
+            sizes.get("simulator_blocks"),
+        )
+        parts = []
+        if enc is not None:
+            parts.append(f"enc{enc}")
+        if sim is not None:
+            parts.append(f"sim{sim}" + (f"x{blocks}" if blocks is not None else ""))
+        if parts:
+            return "-".join(parts)
+    preset = metrics.get("preset") or _get(config, "preset", "name")
+    return f"preset-{preset}" if preset else "default"
+
+
+def _augment(config: dict | None, metrics: dict) -> bool | None:
+    for v in (metrics.get("augment"), _get(config, "augment")):
+        if isinstance(v, dict):
+            v = v.get("enabled")
+        if isinstance(v, bool):
+            return v
+    return None
+
+
+def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
+    """One metrics file (and its config) as a :class:`Run`, or why it cannot be used."""
+    warnings = [] if warnings is None else warnings
+    try:
+        m = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        return Skipped(path, f"unreadable JSON ({type(exc).__name__}: {exc})")
+    if not isinstance(m, dict):
+        return Skipped(path, f"unreadable JSON (top level is a {type(m).__name__}, not an object)")
+
+    cfg_path = config_path_for(path)
+    cfg = None
+    if cfg_path is not None:
+        try:
+            cfg = yaml.safe_load(cfg_path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+            warnings.append(f"{cfg_path}: unreadable config ignored ({type(exc).__name__})")
+        if not isinstance(cfg, dict):
+            cfg, cfg_path = None, None
+
+    scene = m.get("scene") or _get(cfg, "scene", "name")
+    method = m.get("method") or _get(cfg, "method_name")
+    rollout = _get(m, "test", "rollout_mse")
+    missing = [k for k, v in (("scene", scene), ("method", method)) if not isinstance(v, str)]
+    if rollout is None:
+        missing.append("test.rollout_mse")
+    if missing:
+        return Skipped(path, "missing keys: " + ", ".join(missing))
+    mse = _by_context(rollout)
+    if mse is None:
+        return Skipped(path, "test.rollout_mse is not a mapping {context size: number}")
+
+    per_step = _get(m, "test", "rollout_mse_per_step")
+    if isinstance(per_step, list) and per_step and all(_number(v) is not None for v in per_step):
+        per_step = tuple(float(v) for v in per_step)
+    else:
+        per_step = None
+
+    speed = m.get("speed") if isinstance(m.get("speed"), dict) else {}
+    encode_ms = _by_context(speed.get("encode_ms"))
+    rollout_ms = _number(speed.get("rollout_ms"))
+
+    split = m.get("test_split")
+    scene_key = scene if split in (None, "test") else f"{scene} ({split})"
+    aux = m.get("aux") or _get(cfg, "aux", "name") or "n/a"
+    seed = m.get("seed", _get(cfg, "seed"))
+    n_params = _number(_get(m, "n_params", "total"))
+    return Run(
+        metrics_path=Path(path),
+        scene=scene_key,
+        method=method,
+        aux=str(aux),
+        augment=_augment(cfg, m),
+        size=size_label(cfg, m),
+        seed=seed if isinstance(seed, int) and not isinstance(seed, bool) else None,
+        experiment=_get(cfg, "experiment_name"),
+        rollout_mse=mse,
+        per_step=per_step,
+        encode_ms=encode_ms,
+        rollout_ms=rollout_ms,
+        device=speed.get("device") if isinstance(speed.get("device"), str) else None,
+        n_params=int(n_params) if n_params is not None and math.isfinite(n_params) else None,
+        base_scene=scene,
+        config_path=cfg_path,
+    )

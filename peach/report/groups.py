@@ -1,0 +1,191 @@
+"""Group runs into replicates (seeds) and pick the groups each report section shows."""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from peach.report.collect import GroupKey, Run
+
+# Each method's aux setting in conf/method/*.yaml: the variant a main-results bar shows.
+DEFAULT_AUX: dict[str, str] = {
+    "peach": "both",
+    "pstnet": "param",
+    "gnn": "param",
+    "mango": "param",
+    "oracle": "none",
+    "no_context": "none",
+    "oracle_mgn": "none",
+    "no_context_mgn": "none",
+}
+
+
+@dataclass(frozen=True)
+class Stat:
+    """Mean and sample standard deviation (ddof=1; NaN for one value) over seeds."""
+
+    mean: float
+    std: float
+    n: int
+    values: tuple[float, ...] = ()
+
+
+def mean_std(values) -> Stat:
+    v = np.asarray([float(x) for x in values], dtype=float)
+    if v.size == 0:
+        return Stat(math.nan, math.nan, 0, ())
+    std = float(np.std(v, ddof=1)) if v.size > 1 else math.nan
+    return Stat(float(np.mean(v)), std, int(v.size), tuple(v.tolist()))
+
+
+@dataclass
+class Group:
+    key: GroupKey
+    runs: list[Run] = field(default_factory=list)
+
+    @property
+    def n(self) -> int:
+        return len(self.runs)
+
+    @property
+    def seeds(self) -> list:
+        return sorted((r.seed for r in self.runs), key=lambda s: (s is None, s))
+
+    @property
+    def contexts(self) -> list[int]:
+        """Context sizes every run of the group was tested at."""
+        common = set.intersection(*(set(r.rollout_mse) for r in self.runs))
+        return sorted(common)
+
+    @property
+    def max_context(self) -> int | None:
+        cs = self.contexts
+        return cs[-1] if cs else None
+
+    def mse(self, context: int | None = None) -> Stat:
+        """Full-rollout MSE at ``context`` (default: the largest common context size)."""
+        c = self.max_context if context is None else context
+        if c is None:
+            return mean_std([])
+        return mean_std(r.rollout_mse[c] for r in self.runs if c in r.rollout_mse)
+
+    def inference_ms(self) -> Stat:
+        return mean_std(r.inference_ms for r in self.runs if r.inference_ms is not None)
+
+    def n_params(self) -> int | None:
+        ps = [r.n_params for r in self.runs if r.n_params is not None]
+        return int(round(float(np.mean(ps)))) if ps else None
+
+    def devices(self) -> list[str]:
+        return sorted({r.device for r in self.runs if r.device})
+
+    def per_step_runs(self) -> list[Run]:
+        return [r for r in self.runs if r.per_step]
+
+    def per_step(self) -> tuple[np.ndarray, np.ndarray, int] | None:
+        """Mean and std curve over seeds (truncated to the shortest run), and n."""
+        rs = self.per_step_runs()
+        if not rs:
+            return None
+        t = min(len(r.per_step) for r in rs)
+        a = np.asarray([r.per_step[:t] for r in rs], dtype=float)
+        std = a.std(axis=0, ddof=1) if len(rs) > 1 else np.full(t, np.nan)
+        return a.mean(axis=0), std, len(rs)
+
+    def growth(self) -> Stat:
+        """Final-step / first-step rollout error per seed."""
+        ratios = []
+        for r in self.per_step_runs():
+            first, last = r.per_step[0], r.per_step[-1]
+            ratios.append(last / first if first > 0 else math.nan)
+        return mean_std(ratios)
+
+    def label(self) -> str:
+        from peach.report.style import augment_label
+
+        return f"aux={self.key.aux}, aug={augment_label(self.key.augment)}, {self.key.size}"
+
+
+def group_runs(runs) -> list[Group]:
+    by: dict[GroupKey, Group] = {}
+    for r in runs:
+        by.setdefault(r.key, Group(r.key)).runs.append(r)
+    return sorted(by.values(), key=lambda g: g.key.sort_key())
+
+
+def preference(g: Group) -> tuple:
+    """Sort key: the method's default aux first, augmentation on, most seeds, then by name."""
+    default = DEFAULT_AUX.get(g.key.method)
+    return (
+        default is not None and g.key.aux != default,
+        {True: 0, None: 1, False: 2}[g.key.augment],
+        -g.n,
+        g.key.size,
+        g.key.aux,
+    )
+
+
+def primary_groups(groups) -> dict[tuple[str, str], Group]:
+    """The group shown for each (scene, method): see :func:`preference`."""
+    best: dict[tuple[str, str], Group] = {}
+    for g in groups:
+        k = (g.key.scene, g.key.method)
+        if k not in best or preference(g) < preference(best[k]):
+            best[k] = g
+    return best
+
+
+def speed_groups(groups) -> dict[tuple[str, str, str], Group]:
+    """One group per (scene, method, model size) with timing data, chosen as the primary."""
+    best: dict[tuple[str, str, str], Group] = {}
+    for g in groups:
+        if g.inference_ms().n == 0 or g.max_context is None:
+            continue
+        k = (g.key.scene, g.key.method, g.key.size)
+        if k not in best or preference(g) < preference(best[k]):
+            best[k] = g
+    return best
+
+
+def ablation_set(groups, primary: Group | None, vary: str) -> list[Group]:
+    """Groups of one scene and method that differ only in ``vary`` ("aux" or "augment").
+
+    Of the candidate sets (one per value of the other fields) the one with the most variants
+    wins, ties going to the set that holds ``primary``. Fewer than two variants: ``[]``.
+    """
+    fixed = ("augment", "size") if vary == "aux" else ("aux", "size")
+    sets: dict[tuple, list[Group]] = defaultdict(list)
+    for g in groups:
+        if vary == "augment" and g.key.augment is None:
+            continue
+        sets[tuple(getattr(g.key, f) for f in fixed)].append(g)
+    if not sets:
+        return []
+    home = tuple(getattr(primary.key, f) for f in fixed) if primary is not None else None
+    best = max(sets, key=lambda k: (len(sets[k]), k == home, tuple(map(str, k))))
+    chosen = sets[best]
+    return chosen if len(chosen) >= 2 else []
+
+
+def pareto_front(points) -> list[int]:
+    """Indices of the non-dominated points of ``[(x, y), ...]`` (both minimised), by x.
+
+    A point is dominated when another is no worse in both coordinates and better in one.
+    Points with a NaN coordinate are never on the front.
+    """
+    pts = [(float(x), float(y)) for x, y in points]
+    front = []
+    for i, (x, y) in enumerate(pts):
+        if math.isnan(x) or math.isnan(y):
+            continue
+        dominated = any(
+            (qx <= x and qy <= y) and (qx < x or qy < y)
+            for j, (qx, qy) in enumerate(pts)
+            if j != i and not (math.isnan(qx) or math.isnan(qy))
+        )
+        if not dominated:
+            front.append(i)
+    return sorted(front, key=lambda i: (pts[i][0], pts[i][1]))

@@ -1,0 +1,77 @@
+"""Experiment sweeps: every experiment composes, sweeps run in parallel with joblib, finished
+jobs are skipped on a re-run, a crashed job does not stop the others, submitit_local works."""
+
+import json
+
+import pytest
+from conftest import ROOT, run_cli
+from hydra import compose, initialize_config_dir
+
+from peach.paths import conf_dir
+
+EXPERIMENTS = sorted(p.stem for p in (ROOT / "conf" / "experiment").glob("*.yaml"))
+TINY = ["preset=tiny", "trainer.progress=false", "logger=csv", "hydra.sweeper.params.seed=0"]
+
+
+@pytest.mark.parametrize("name", [e for e in EXPERIMENTS if e != "demo"])
+def test_experiment_composes_with_valid_choices(name):
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=[f"experiment={name}"], return_hydra_config=True)
+    params = cfg.hydra.sweeper.params
+    assert "seed" in params and cfg.experiment_name == name
+    for group in ("method", "aux", "augment", "preset", "scene", "model_size"):
+        for choice in str(params.get(group, "")).split(","):
+            if choice:
+                assert (conf_dir() / group / f"{choice}.yaml").exists(), (group, choice)
+
+
+def test_sweep_skips_finished_jobs_on_rerun(tiny_data, tmp_path):
+    args = [
+        "-m",
+        "experiment=ablation_aux",
+        *TINY,
+        f"data_dir={tiny_data}",
+        f"hydra.sweep.dir={tmp_path}",
+    ]
+    run_cli("peach-train", *args)
+    done = sorted(tmp_path.glob("*/metrics.json"))
+    assert len(done) == 4
+    stamps = [p.stat().st_mtime_ns for p in done]
+    p = run_cli("peach-train", *args)
+    assert p.stdout.count("skipping") == 4
+    assert [q.stat().st_mtime_ns for q in done] == stamps
+
+
+def test_crashed_job_does_not_stop_the_sweep(tiny_data, tmp_path):
+    p = run_cli(
+        "peach-train",
+        "-m",
+        "experiment=ablation_aux",
+        *TINY,
+        f"data_dir={tiny_data}",
+        "method=no_context",
+        "aux=param,none",  # the command line wins over the config
+        f"hydra.sweep.dir={tmp_path}",
+        check=False,
+    )
+    assert p.returncode != 0
+    (failed,) = [d for d in tmp_path.iterdir() if "aux=param" in d.name]
+    (ok,) = [d for d in tmp_path.iterdir() if "aux=none" in d.name]
+    assert "needs a latent" in (failed / "error.txt").read_text()
+    assert json.loads((ok / "metrics.json").read_text())["aux"] == "none"
+
+
+def test_submitit_local_launcher(tiny_data, tmp_path):
+    run_cli(
+        "peach-train",
+        "-m",
+        "preset=tiny",
+        "trainer.progress=false",
+        "logger=csv",
+        "method=no_context",
+        "seed=0",
+        f"data_dir={tiny_data}",
+        "hydra/launcher=submitit_local",
+        f"hydra.sweep.dir={tmp_path}",
+    )
+    assert len(list(tmp_path.glob("*/metrics.json"))) == 1
