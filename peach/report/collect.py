@@ -40,7 +40,13 @@ class GroupKey:
     size: str
 
     def sort_key(self) -> tuple:
-        return (self.scene, self.method, self.aux, {True: 0, None: 1, False: 2}[self.augment], self.size)
+        return (
+            self.scene,
+            self.method,
+            self.aux,
+            {True: 0, None: 1, False: 2}[self.augment],
+            self.size,
+        )
 
 
 @dataclass(frozen=True)

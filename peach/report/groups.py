@@ -116,12 +116,16 @@ def group_runs(runs) -> list[Group]:
     return sorted(by.values(), key=lambda g: g.key.sort_key())
 
 
-def preference(g: Group) -> tuple:
-    """Sort key: the method's default aux first, augmentation on, most seeds, then by name."""
+def preference(g: Group, size_votes: dict | None = None) -> tuple:
+    """Sort key of a method's groups, best first: the method's default aux setting,
+    augmentation on, the model size most other methods of the scene share (so bars compare
+    models of one size), most seeds, then by name."""
     default = DEFAULT_AUX.get(g.key.method)
+    votes = (size_votes or {}).get((g.key.scene, g.key.size), 0)
     return (
         default is not None and g.key.aux != default,
         {True: 0, None: 1, False: 2}[g.key.augment],
+        -votes,
         -g.n,
         g.key.size,
         g.key.aux,
@@ -130,10 +134,15 @@ def preference(g: Group) -> tuple:
 
 def primary_groups(groups) -> dict[tuple[str, str], Group]:
     """The group shown for each (scene, method): see :func:`preference`."""
+    groups = list(groups)
+    methods_by_size: dict[tuple[str, str], set[str]] = defaultdict(set)
+    for g in groups:
+        methods_by_size[(g.key.scene, g.key.size)].add(g.key.method)
+    votes = {k: len(v) for k, v in methods_by_size.items()}
     best: dict[tuple[str, str], Group] = {}
     for g in groups:
         k = (g.key.scene, g.key.method)
-        if k not in best or preference(g) < preference(best[k]):
+        if k not in best or preference(g, votes) < preference(best[k], votes):
             best[k] = g
     return best
 

@@ -1,0 +1,284 @@
+"""Build a whole report: collect runs, group them, write each section's table and plot."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from peach.report import plots, tables
+from peach.report.collect import Collection, ReportInputError, collect
+from peach.report.groups import (
+    Group,
+    ablation_set,
+    group_runs,
+    pareto_front,
+    primary_groups,
+    speed_groups,
+)
+from peach.report.style import augment_label, sort_aux, sort_methods
+
+SECTIONS: dict[str, tuple[str, str]] = {
+    "main_results": (
+        "Main results",
+        "full-rollout MSE at the largest context size per scene and method (bars, log y)",
+    ),
+    "context_size": ("Context size", "MSE against the number of context trajectories C"),
+    "ablations": ("Ablations", "aux-loss settings and augmentation on/off"),
+    "speed_accuracy": (
+        "Speed vs. accuracy",
+        "inference time per trajectory against MSE, Pareto front, FEM reference",
+    ),
+    "stability": ("Stability", "rollout error against time step and its growth"),
+}
+OUTPUT_FILES = [f"{name}.{ext}" for name in SECTIONS for ext in ("md", "png")] + ["index.md"]
+
+
+@dataclass
+class Section:
+    name: str
+    written: bool
+    reason: str | None = None
+    files: list[Path] = field(default_factory=list)
+    colors: dict[str, set[str]] = field(default_factory=dict)
+    data: dict = field(default_factory=dict)
+
+
+@dataclass
+class Report:
+    out: Path
+    collection: Collection
+    groups: list[Group]
+    sections: dict[str, Section]
+    files: list[Path]
+    warnings: list[str]
+
+
+def parse_fem_seconds(items) -> dict[str, float]:
+    """``["deforming_block=0.31", ...]`` -> ``{"deforming_block": 0.31}``."""
+    out = {}
+    for item in items or []:
+        scene, sep, value = str(item).partition("=")
+        try:
+            seconds = float(value)
+        except ValueError:
+            seconds = float("nan")
+        if not sep or not scene or not seconds > 0:
+            raise ReportInputError(
+                f"--fem-seconds expects scene=SECONDS with SECONDS > 0, got {item!r}"
+            )
+        out[scene] = seconds
+    return out
+
+
+def _shown(p: Path) -> str:
+    """``p`` relative to the working directory when it lies inside it, else absolute."""
+    p = Path(p).absolute()
+    try:
+        return str(p.relative_to(Path.cwd()))
+    except ValueError:
+        return str(p)
+
+
+def build_report(
+    paths,
+    out,
+    fem_seconds: dict[str, float] | None = None,
+    ablation_method: str = "peach",
+) -> Report:
+    """Read the runs under ``paths`` and write the report into folder ``out``.
+
+    Raises :class:`ReportInputError` for a path that does not exist or holds no metrics file,
+    and when no metrics file could be used at all.
+    """
+    coll = collect(paths)
+    if not coll.runs:
+        reasons = "; ".join(f"{_shown(s.path)}: {s.reason}" for s in coll.skipped)
+        raise ReportInputError(f"no usable run among {len(coll.skipped)} metrics files ({reasons})")
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    fem_seconds = dict(fem_seconds or {})
+    warnings = list(coll.warnings)
+
+    groups = group_runs(coll.runs)
+    for g in groups:
+        dup = [s for s, k in Counter(g.seeds).items() if k > 1 and s is not None]
+        if dup:
+            warnings.append(
+                f"group {g.key.scene}/{g.key.method} ({g.label()}) has repeated seeds {dup}: "
+                "each run counts as one replicate"
+            )
+    primary = primary_groups(groups)
+    scenes = sorted({g.key.scene for g in groups})
+    base_scene = {r.scene: r.base_scene for r in coll.runs}
+    rows = {
+        s: [primary[(s, m)] for m in sort_methods(m for (sc, m) in primary if sc == s)]
+        for s in scenes
+    }
+
+    sections = {}
+    # 1. main results
+    sec = Section("main_results", True, data={"scenes": scenes, "rows": rows})
+    sec.colors = plots.main_results(out / "main_results.png", scenes, rows)
+    (out / "main_results.md").write_text(tables.main_results(scenes, rows, groups))
+    sec.files = [out / "main_results.md", out / "main_results.png"]
+    sections[sec.name] = sec
+
+    # 2. context size
+    c_scenes = [s for s in scenes if any(len(g.contexts) >= 2 for g in rows[s])]
+    if c_scenes:
+        sec = Section("context_size", True, data={"scenes": c_scenes})
+        sec.colors = plots.context_size(out / "context_size.png", c_scenes, rows)
+        (out / "context_size.md").write_text(tables.context_size(c_scenes, rows))
+        sec.files = [out / "context_size.md", out / "context_size.png"]
+    else:
+        sec = Section("context_size", False, "every run was tested at a single context size")
+    sections[sec.name] = sec
+
+    # 3. ablations
+    panels = []
+    for s in scenes:
+        mine = [g for g in groups if g.key.scene == s and g.key.method == ablation_method]
+        home = primary.get((s, ablation_method))
+        refs = [primary[(s, m)] for m in ("oracle", "no_context") if (s, m) in primary]
+        aux_set = ablation_set(mine, home, "aux")
+        if aux_set:
+            order = sort_aux(g.key.aux for g in aux_set)
+            aux_set.sort(key=lambda g: order.index(g.key.aux))
+            panels.append({"scene": s, "vary": "aux", "groups": aux_set, "refs": refs})
+        aug_set = ablation_set(mine, home, "augment")
+        if aug_set:
+            aug_set.sort(key=lambda g: g.key.augment)  # off, on
+            panels.append({"scene": s, "vary": "augment", "groups": aug_set, "refs": refs})
+    if panels:
+        sec = Section("ablations", True, data={"panels": panels})
+        sec.colors = plots.ablations(out / "ablations.png", panels)
+        (out / "ablations.md").write_text(tables.ablations(panels))
+        sec.files = [out / "ablations.md", out / "ablations.png"]
+    else:
+        sec = Section(
+            "ablations",
+            False,
+            f"no scene has {ablation_method!r} runs that differ only in the aux setting "
+            "(none/sdf/param/both) or only in augmentation on/off",
+        )
+    sections[sec.name] = sec
+
+    # 4. speed vs accuracy
+    sg = speed_groups(groups)
+    sizes = sorted({g.key.size for g in groups})
+    s_panels = []
+    for s in scenes:
+        pts = [g for (sc, _, _), g in sg.items() if sc == s]
+        order = sort_methods(g.key.method for g in pts)
+        pts.sort(key=lambda g: (order.index(g.key.method), g.key.size))
+        if not pts:
+            continue
+        points = [{"group": g, "x": g.inference_ms(), "y": g.mse()} for g in pts]
+        front = pareto_front([(p["x"].mean, p["y"].mean) for p in points])
+        fem = fem_seconds.get(s, fem_seconds.get(base_scene.get(s, s)))
+        s_panels.append(
+            {
+                "scene": s,
+                "points": points,
+                "front": front,
+                "fem_ms": None if fem is None else fem * 1e3,
+            }
+        )
+    known = set(scenes) | set(base_scene.values())
+    for s in sorted(set(fem_seconds) - known):
+        warnings.append(f"--fem-seconds names scene {s!r}, which no run has")
+    if s_panels:
+        sec = Section("speed_accuracy", True, data={"panels": s_panels})
+        sec.colors = plots.speed_accuracy(out / "speed_accuracy.png", s_panels, sizes)
+        (out / "speed_accuracy.md").write_text(tables.speed_accuracy(s_panels))
+        sec.files = [out / "speed_accuracy.md", out / "speed_accuracy.png"]
+    else:
+        sec = Section("speed_accuracy", False, "no run has speed.encode_ms and speed.rollout_ms")
+    sections[sec.name] = sec
+
+    # 5. stability
+    st_rows = {s: [g for g in rows[s] if g.per_step() is not None] for s in scenes}
+    st_scenes = [s for s in scenes if st_rows[s]]
+    if st_scenes:
+        sec = Section("stability", True, data={"scenes": st_scenes, "rows": st_rows})
+        sec.colors = plots.stability(out / "stability.png", st_scenes, st_rows)
+        (out / "stability.md").write_text(tables.stability(st_scenes, st_rows))
+        sec.files = [out / "stability.md", out / "stability.png"]
+    else:
+        sec = Section("stability", False, "no run has test.rollout_mse_per_step")
+    sections[sec.name] = sec
+
+    # outputs of an earlier report in the same folder that this one did not write
+    written = {p.name for sec in sections.values() for p in sec.files} | {"index.md"}
+    for name in OUTPUT_FILES:
+        stale = out / name
+        if name not in written and stale.is_file():
+            stale.unlink()
+            warnings.append(f"removed {name} left in {_shown(out)} by an earlier report")
+
+    (out / "index.md").write_text(_index(coll, groups, sections, warnings))
+    files = [p for sec in sections.values() for p in sec.files] + [out / "index.md"]
+    return Report(out, coll, groups, sections, files, warnings)
+
+
+def _index(coll: Collection, groups: list[Group], sections: dict[str, Section], warnings) -> str:
+    n_files = len(coll.runs) + len(coll.skipped)
+    out = [
+        "# peach report\n",
+        f"{len(coll.runs)} runs read in {len(groups)} groups (scene, method, aux, augment, "
+        f"model size; seeds are the replicates) from {n_files} metrics files; "
+        f"{len(coll.skipped)} skipped.\n",
+        "## Outputs\n",
+    ]
+    for name, sec in sections.items():
+        title, what = SECTIONS[name]
+        if sec.written:
+            out.append(f"- [{title}]({name}.md) ([plot]({name}.png)): {what}.")
+        else:
+            out.append(f"- {title}: not written — {sec.reason}.")
+    out.append("\n## Inputs\n")
+    out += [f"- `{_shown(p)}`" for p in coll.inputs]
+    out.append(f"\n## Runs read ({len(coll.runs)})\n")
+    rows = [
+        [
+            f"`{_shown(r.metrics_path)}`",
+            r.scene,
+            r.method,
+            r.aux,
+            augment_label(r.augment),
+            r.size,
+            "?" if r.seed is None else str(r.seed),
+            r.experiment or "—",
+        ]
+        for r in sorted(coll.runs, key=lambda r: (r.key.sort_key(), r.seed is None, r.seed or 0))
+    ]
+    out.append(
+        tables.md_table(
+            [
+                "metrics file",
+                "scene",
+                "method",
+                "aux",
+                "augment",
+                "model size",
+                "seed",
+                "experiment",
+            ],
+            rows,
+        )
+    )
+    out.append(f"\n## Skipped ({len(coll.skipped)})\n")
+    if coll.skipped:
+        out.append(
+            tables.md_table(
+                ["metrics file", "reason"],
+                [[f"`{_shown(s.path)}`", s.reason.replace("|", "\\|")] for s in coll.skipped],
+            )
+        )
+    else:
+        out.append("None.\n")
+    if warnings:
+        out.append("\n## Notes\n")
+        out += [f"- {w}" for w in warnings]
+    return "\n".join(out) + "\n"

@@ -1,0 +1,278 @@
+"""peach-report: tables and plots from synthetic runs (the report is a pure function of the
+metrics files) and once from the real demo runs in docs/results."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from peach.cli.report import main as cli_main
+from peach.report import build_report, pareto_front
+from peach.report.collect import collect
+from peach.report.style import FALLBACK_COLORS, METHOD_COLORS, method_color
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "docs" / "results" / "deforming_block_demo"
+SMALL = {"encoder_width": 64, "simulator_width": 48, "simulator_blocks": 8}
+BIG = {"encoder_width": 128, "simulator_width": 128, "simulator_blocks": 15}
+# full-rollout MSE at C=8 of seed 0; seed 1 has three times as much (mean 2x, std sqrt(2)x)
+BASE = {
+    ("peach", "both"): 1e-3,
+    ("peach", "none"): 4e-3,
+    ("peach", "sdf"): 1.5e-3,
+    ("peach", "param"): 2e-3,
+    ("oracle", "none"): 0.5e-3,
+    ("no_context", "none"): 1e-2,
+}
+# encode_ms at C=8 and rollout_ms: inference time = their sum
+SPEED = {"peach": (50.0, 100.0), "oracle": (1.0, 100.0), "no_context": (0.003, 90.0)}
+
+
+def _write_run(d: Path, scene, method, aux, seed, mse8, speed, sizes=SMALL, augment=True):
+    d.mkdir(parents=True)
+    flat = method != "peach"  # only PEACH gets better with more context
+    mse = {str(c): mse8 * (1.0 if flat else 1 + (8 - c) / 8) for c in range(1, 9)}
+    enc, roll = speed
+    metrics = {
+        "scene": scene,
+        "method": method,
+        "encoder": method,
+        "aggregator": "softmax",
+        "simulator": "mango",
+        "aux": aux,
+        "seed": seed,
+        "preset": "small",
+        "n_params": {"encoder": 1, "simulator": 2, "aux": 0, "total": 3},
+        "train": {"steps": 10, "wall_s": 1.0},
+        "test": {
+            "rollout_mse": mse,
+            # grows 10x from the first to the last of 10 steps
+            "rollout_mse_per_step": [mse8 * (1 + t) / 10 for t in range(10)],
+            "param_mse": None,
+        },
+        "speed": {"encode_ms": {"1": enc / 8, "8": enc}, "rollout_ms": roll, "device": "cpu"},
+    }
+    (d / "metrics.json").write_text(json.dumps(metrics))
+    (d / "config.yaml").write_text(
+        f"scene:\n  name: {scene}\nmethod_name: {method}\naux:\n  name: {aux}\n"
+        f"augment:\n  enabled: {str(augment).lower()}\nseed: {seed}\n"
+        f"experiment_name: synth\nsizes:\n" + "".join(f"  {k}: {v}\n" for k, v in sizes.items())
+    )
+
+
+@pytest.fixture(scope="module")
+def sweep(tmp_path_factory) -> Path:
+    """2 scenes x 3 methods x 2 seeds, PEACH with 4 aux settings; scene_a also has PEACH
+    with augmentation off and a bigger PEACH; plus two broken metrics files."""
+    root = tmp_path_factory.mktemp("sweep")
+    for k, scene in enumerate(("scene_a", "scene_b")):
+        scale = 10.0**k
+        for (method, aux), base in BASE.items():
+            for seed in (0, 1):
+                mse8 = base * scale * (1 + 2 * seed)
+                d = root / f"sweep{k}" / f"{method}_aux-{aux}_seed{seed}"
+                _write_run(d, scene, method, aux, seed, mse8, SPEED[method])
+        if scene == "scene_a":
+            for seed in (0, 1):
+                _write_run(
+                    root / "extra" / f"peach_noaug_seed{seed}",
+                    scene,
+                    "peach",
+                    "both",
+                    seed,
+                    5e-3 * (1 + 2 * seed),
+                    SPEED["peach"],
+                    augment=False,
+                )
+                _write_run(
+                    root / "extra" / f"peach_big_seed{seed}",
+                    scene,
+                    "peach",
+                    "both",
+                    seed,
+                    0.25e-3 * (1 + 2 * seed),
+                    (100.0, 300.0),
+                    sizes=BIG,
+                )
+    (root / "broken").mkdir()
+    (root / "broken" / "metrics.json").write_text("{not json")
+    (root / "incomplete").mkdir()
+    (root / "incomplete" / "metrics.json").write_text(json.dumps({"scene": "scene_a"}))
+    return root
+
+
+@pytest.fixture(scope="module")
+def report(sweep, tmp_path_factory):
+    out = tmp_path_factory.mktemp("report")
+    return build_report([sweep], out, fem_seconds={"scene_a": 0.5})
+
+
+NAMES = ["main_results", "context_size", "ablations", "speed_accuracy", "stability"]
+
+
+def _cell(md: str, row: str, col: str) -> str:
+    """The cell of a Markdown table in ``md`` at the row whose first cell is ``row``."""
+    lines = [ln for ln in md.splitlines() if ln.startswith("|")]
+    for i, ln in enumerate(lines):
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        if cells[0] == row:
+            split = ([c.strip() for c in h.strip("|").split("|")] for h in reversed(lines[:i]))
+            header = next(h for h in split if col in h)
+            return cells[header.index(col)]
+    raise AssertionError(f"no row {row!r} in\n{md}")
+
+
+def test_every_file_is_written(report):
+    out = report.out
+    expected = {f"{n}.{e}" for n in NAMES for e in ("md", "png")} | {"index.md"}
+    assert {p.name for p in report.files} == expected
+    for name in expected:
+        assert (out / name).stat().st_size > 0, name
+        if name.endswith(".png"):
+            assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    index = (out / "index.md").read_text()
+    for n in NAMES:
+        assert f"({n}.md)" in index and f"({n}.png)" in index
+    assert "28 runs read" in index and "2 skipped" in index
+    assert "unreadable JSON" in index and "missing keys: method, test.rollout_mse" in index
+
+
+def test_tables_hold_mean_and_std_over_seeds(report):
+    main = (report.out / "main_results.md").read_text()
+    # PEACH aux=both, scene_a, C=8: seeds 1e-3 and 3e-3 -> mean 2e-3, sample std sqrt(2)e-3
+    assert _cell(main, "Scene A", "PEACH") == "2.00e-03 ± 1.41e-03 (n=2)"
+    assert _cell(main, "Scene B", "No Context") == "2.00e-01 ± 1.41e-01 (n=2)"
+    g = next(
+        g
+        for g in report.sections["main_results"].data["rows"]["scene_a"]
+        if g.key.method == "peach"
+    )
+    assert (g.key.aux, g.key.augment, g.key.size) == ("both", True, "enc64-sim48x8")
+    s = g.mse()
+    assert (
+        s.n == 2 and s.mean == pytest.approx(2e-3) and s.std == pytest.approx(math.sqrt(2) * 1e-3)
+    )
+    # C=1 is (1 + 7/8) times C=8 for PEACH
+    ctx = (report.out / "context_size.md").read_text()
+    assert "3.75e-03 ± 2.65e-03 (n=2)" in ctx
+    abl = (report.out / "ablations.md").read_text()
+    assert "aux loss" in abl and "augmentation" in abl
+    assert "| none | 8 | 0, 1 | 8.00e-03 ± 5.66e-03 (n=2) |" in abl
+    stab = (report.out / "stability.md").read_text()
+    assert "10 ± 0 (n=2)" in stab  # final / first step
+
+
+def test_method_colours_identical_across_plots(report):
+    seen: dict[str, set[str]] = {}
+    for name, sec in report.sections.items():
+        assert sec.written, name
+        for m, cols in sec.colors.items():
+            assert cols == {method_color(m)}, (name, m, cols)
+            seen.setdefault(m, set()).update(cols)
+    assert set(seen) == {"peach", "oracle", "no_context"}
+    assert all(len(c) == 1 for c in seen.values())
+    assert method_color("peach") == METHOD_COLORS["peach"]
+    assert len(set(METHOD_COLORS.values())) == len(METHOD_COLORS)
+
+
+def test_fallback_colour_is_deterministic():
+    here = method_color("my_lab_encoder")
+    assert here in FALLBACK_COLORS and here not in METHOD_COLORS.values()
+    code = "from peach.report.style import method_color; print(method_color('my_lab_encoder'))"
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert other.stdout.strip() == here  # same in another process (no salted hash)
+
+
+def test_pareto_front_is_the_non_dominated_points(report):
+    panel = next(
+        p for p in report.sections["speed_accuracy"].data["panels"] if p["scene"] == "scene_a"
+    )
+    pts = panel["points"]
+    front = {(pts[i]["group"].key.method, pts[i]["group"].key.size) for i in panel["front"]}
+    # no_context (90 ms, 2e-2), oracle (101 ms, 1e-3), big PEACH (400 ms, 5e-4);
+    # small PEACH (150 ms, 2e-3) is slower and worse than the oracle
+    assert front == {
+        ("no_context", "enc64-sim48x8"),
+        ("oracle", "enc64-sim48x8"),
+        ("peach", "enc128-sim128x15"),
+    }
+    assert len(pts) == 4
+    assert panel["fem_ms"] == pytest.approx(500.0)
+    assert "FEM generator: 500.0 ms" in (report.out / "speed_accuracy.md").read_text()
+
+    pts = [(1, 5), (2, 3), (2, 4), (3, 3), (4, 1), (5, 1), (4, 1), (float("nan"), 0.1)]
+    assert pareto_front(pts) == [0, 1, 4, 6]  # ties are both kept, NaN never
+    assert pareto_front([]) == []
+
+
+def test_cli_writes_report_and_prints_files(sweep, tmp_path):
+    out = tmp_path / "rep"
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "peach.cli.report",
+            str(sweep / "sweep0"),
+            str(sweep / "extra"),
+            "--out",
+            str(out),
+            "--fem-seconds",
+            "scene_a=0.5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert p.returncode == 0, p.stderr
+    assert str(out) in p.stdout
+    for n in NAMES:
+        assert (out / f"{n}.png").is_file()
+        assert str(out / f"{n}.md") in p.stdout
+    assert "16 runs read" in (out / "index.md").read_text()
+
+
+def test_bad_paths_exit_2_naming_the_path(tmp_path, capsys):
+    missing = tmp_path / "no_such_runs"
+    p = subprocess.run(
+        [sys.executable, "-m", "peach.cli.report", str(missing), "--out", str(tmp_path / "o")],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert p.returncode == 2 and str(missing) in p.stderr
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    with pytest.raises(SystemExit) as exc:
+        cli_main([str(empty), "--out", str(tmp_path / "o")])
+    assert exc.value.code == 2
+    err = capsys.readouterr().err
+    assert str(empty) in err and "no metrics.json" in err
+    with pytest.raises(SystemExit) as exc:
+        cli_main([str(DEMO), "--out", str(tmp_path / "o"), "--fem-seconds", "deforming_block"])
+    assert exc.value.code == 2
+
+
+def test_real_demo_runs(tmp_path):
+    """docs/results holds peach_metrics.json and no_context_metrics.json side by side."""
+    coll = collect([DEMO])
+    assert sorted(r.method for r in coll.runs) == ["no_context", "peach"] and not coll.skipped
+    out = tmp_path / "demo"
+    (out).mkdir()
+    (out / "ablations.png").write_bytes(b"stale")  # from an earlier report: removed
+    rep = build_report([DEMO], out, fem_seconds={"deforming_block": 0.31})
+    assert not rep.sections["ablations"].written
+    assert not (out / "ablations.png").exists() and not (out / "ablations.md").exists()
+    index = (out / "index.md").read_text()
+    assert "2 runs read" in index and "Ablations: not written" in index
+    main = (out / "main_results.md").read_text()
+    assert _cell(main, "Deforming Block", "PEACH") == "1.30e-03 (n=1)"
+    assert _cell(main, "Deforming Block", "No Context") == "1.49e-03 (n=1)"
+    for n in ("main_results", "context_size", "speed_accuracy", "stability"):
+        assert (out / f"{n}.png").is_file()
+    speed = (out / "speed_accuracy.md").read_text()
+    assert "156.5" in speed  # 56.128 ms encoding (C=8) + 100.395 ms rollout
