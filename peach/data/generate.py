@@ -189,7 +189,16 @@ def generate(
 
 
 def _generate_locked(
-    scene, preset, scene_name, preset_name, data_dir, out_dir, seed, jobs, progress, log
+    scene: Scene,
+    preset: ScenePreset,
+    scene_name: str,
+    preset_name: str,
+    data_dir: Path,
+    out_dir: Path,
+    seed: int,
+    jobs: int,
+    progress: bool,
+    log: Callable[[str], None],
 ) -> dict:
     staging = out_dir / ".staging"
 
@@ -251,8 +260,18 @@ def _generate_locked(
 
 
 def _run_all(
-    scene_name, preset_name, seed, units, staging, jobs, progress, done, total, unit_seconds
+    scene_name: str,
+    preset_name: str,
+    seed: int,
+    units: list[_Unit],
+    staging: Path,
+    jobs: int,
+    progress: bool,
+    done: int,
+    total: int,
+    unit_seconds: list[float],
 ) -> None:
+    """Run ``units`` inline (jobs=1) or in a spawn pool; append each unit's seconds."""
     from tqdm import tqdm
 
     bar = tqdm(
