@@ -68,6 +68,10 @@ def test_run_writes_the_contract(tiny_run):
     assert len(m["test"]["rollout_mse_per_step"]) == 11  # tiny: 12 frames, frame 0 is given
     assert m["test"]["param_mse"] is not None
     assert set(m["speed"]["encode_ms"]) == {"1", "2"} and m["speed"]["device"] == "cpu"
+    st = m["stability"]
+    assert 0.0 <= st["diverged_fraction"] <= 1.0 and st["context_size"] == 2
+    assert st["noise"]["0.0"] == st["dropout"]["0.0"]  # the clean rollout, measured once
+    assert st["noise"]["0.05"] != st["noise"]["0.0"]  # the encoder sees the perturbed clouds
     assert "encoder:" in (tiny_run / "config.yaml").read_text()
     assert list((tiny_run / "csv").glob("**/metrics.csv"))
     ckpt = torch.load(tiny_run / "checkpoints" / "best.ckpt", weights_only=True)

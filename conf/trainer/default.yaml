@@ -16,3 +16,4 @@ precision: 32
 num_workers: 0
 detect_nan: true                   # stop on a non-finite loss, naming step and tasks
 progress: true
+stability: true                    # test-time noise/dropout sweep and divergence fraction

@@ -11,15 +11,20 @@ from peach.data.batch import TargetBatch
 from peach.interfaces.spec import ModelSpec
 
 
-def masked_rollout_mse(pred: Tensor, target: TargetBatch, per_step: bool = False) -> Tensor:
+def masked_rollout_mse(
+    pred: Tensor, target: TargetBatch, per_step: bool = False, per_sample: bool = False
+) -> Tensor:
     """MSE over predicted nodes and dims, per time step, then mean over steps 1..T-1.
 
-    pred [B, T, N, D] -> scalar, or [T-1] per step (mean over the batch) when ``per_step``.
+    pred [B, T, N, D] -> scalar; [T-1] per step (mean over the batch) when ``per_step``;
+    [B] per sample when ``per_sample``.
     """
     w = target.predicted[:, None, :, None].to(pred.dtype)  # [B, 1, N, 1]
     err = (pred[:, 1:] - target.mesh_pos[:, 1:]) ** 2 * w
     denom = (w.sum(dim=(2, 3)) * pred.shape[-1]).clamp_min(1.0)  # [B, 1]
     step = err.sum(dim=(2, 3)) / denom  # [B, T-1]
+    if per_sample:
+        return step.mean(1)
     return step.mean(0) if per_step else step.mean()
 
 

@@ -4,11 +4,13 @@ latency of the encoder (per context size) and of the rollout."""
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import torch
 from torchmetrics import MeanMetric
 
+from peach.data.batch import ContextBatch
 from peach.data.dataset import EpisodeDataset, collate, eval_episodes
 from peach.interfaces import masked_rollout_mse
 from peach.training.module import PeachModule
@@ -98,3 +100,78 @@ def measure_speed(
     _, latent = model.encode(batch)
     roll = median_ms(lambda: model.simulator.rollout(batch.target, latent))
     return {"encode_ms": encode, "rollout_ms": round(roll, 3), "device": device.type}
+
+
+def _noise(sigma: float, gen: torch.Generator) -> Callable[[ContextBatch], ContextBatch]:
+    def f(ctx: ContextBatch) -> ContextBatch:
+        eps = torch.randn(ctx.pc_pos.shape, generator=gen).to(ctx.pc_pos)
+        return replace(ctx, pc_pos=ctx.pc_pos + sigma * eps)
+
+    return f
+
+
+def _dropout(frac: float, gen: torch.Generator) -> Callable[[ContextBatch], ContextBatch]:
+    """Drop ``frac`` of each frame's points, refilled with copies of surviving points."""
+
+    def f(ctx: ContextBatch) -> ContextBatch:
+        *lead, P, D = ctx.pc_pos.shape
+        pos, typ = ctx.pc_pos.reshape(-1, P, D), ctx.pc_type.reshape(-1, P)
+        keep = max(1, round(P * (1 - frac)))
+        order = torch.rand(pos.shape[:2], generator=gen).argsort(1)
+        src = order[:, :keep].gather(1, torch.randint(keep, (pos.shape[0], P), generator=gen))
+        src[:, :keep] = order[:, :keep]
+        pos = pos.gather(1, src[..., None].expand(-1, -1, D).to(pos.device))
+        typ = typ.gather(1, src.to(typ.device))
+        return replace(ctx, pc_pos=pos.reshape(*lead, P, D), pc_type=typ.reshape(*lead, P))
+
+    return f
+
+
+@torch.no_grad()
+def stability(
+    model: PeachModule,
+    dataset: EpisodeDataset,
+    n_context: int,
+    noise_levels: Sequence[float] = (0.0, 0.005, 0.01, 0.02, 0.05),
+    dropout_fractions: Sequence[float] = (0.0, 0.25, 0.5, 0.75),
+    batch_size: int = 4,
+    max_targets: int | None = None,
+    diverge_factor: float = 10.0,
+    seed: int = 0,
+) -> dict:
+    """Test rollouts at C = ``n_context`` under test-time point-cloud noise (std, normalised
+    units) and point dropout, and the fraction of rollouts that diverge: non-finite, or an
+    MSE above ``diverge_factor`` times that of staying at the initial state."""
+    model.eval()
+    episodes = eval_episodes(dataset.store, n_context, n_context, max_targets)
+    gen = torch.Generator().manual_seed(seed)
+
+    def run(perturb=None) -> tuple[float, float]:
+        errs, diverged = [], []
+        for batch in _batches(dataset, episodes, batch_size):
+            if perturb is not None:
+                batch = replace(batch, context=perturb(batch.context))
+            pred = model(batch)
+            err = masked_rollout_mse(pred, batch.target, per_sample=True)
+            still = batch.target.mesh_pos[:, :1].expand_as(pred)
+            base = masked_rollout_mse(still, batch.target, per_sample=True)
+            diverged.append(~torch.isfinite(err) | (err > diverge_factor * base))
+            errs.append(err)
+        err, div = torch.cat(errs), torch.cat(diverged)
+        ok = err[torch.isfinite(err)]
+        return (float(ok.mean()) if ok.numel() else float("nan")), float(div.float().mean())
+
+    clean_mse, clean_div = run()
+    out = {
+        "context_size": n_context,
+        "diverge_factor": diverge_factor,
+        "diverged_fraction": clean_div,
+        "noise": {},
+        "dropout": {},
+    }
+    uses_points = model.encoder.consumes == "points"
+    for s in noise_levels:
+        out["noise"][str(s)] = run(_noise(s, gen))[0] if uses_points and s > 0 else clean_mse
+    for f in dropout_fractions:
+        out["dropout"][str(f)] = run(_dropout(f, gen))[0] if uses_points and f > 0 else clean_mse
+    return out

@@ -17,7 +17,7 @@ from peach.data.normalize import compute_stats
 from peach.errors import ConfigError
 from peach.interfaces import ModelSpec
 from peach.registry import SCENES
-from peach.training.evaluate import evaluate, measure_speed
+from peach.training.evaluate import evaluate, measure_speed, stability
 from peach.training.module import PeachModule
 
 log = logging.getLogger("peach")
@@ -241,6 +241,18 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
         # "test" is the contract's key; an OOD-only dataset reports its test_ood split there
         test = results[eval_splits[0]]
         speed = measure_speed(model, datasets[eval_splits[0]], [1, n_ctx_max])
+        robust = (
+            stability(
+                model,
+                datasets[eval_splits[0]],
+                n_ctx_max,
+                batch_size=int(tr.batch_size),
+                max_targets=tr.max_test_targets,
+                seed=int(cfg.seed),
+            )
+            if tr.stability
+            else None
+        )
         metrics = {
             "scene": scene,
             "method": tags["method"],
@@ -256,6 +268,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             "test_split": eval_splits[0],
             **{s: results[s] for s in eval_splits[1:]},
             "speed": speed,
+            "stability": robust,
             "best_checkpoint": str(Path(best).relative_to(run_dir)) if best else None,
         }
         atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2))
