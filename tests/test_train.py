@@ -4,6 +4,7 @@ import json
 import shutil
 
 import h5py
+import numpy as np
 import pytest
 import torch
 from conftest import run_cli
@@ -73,6 +74,10 @@ def test_run_writes_the_contract(tiny_run):
     assert st["noise"]["0.0"] == st["dropout"]["0.0"]  # the clean rollout, measured once
     assert st["noise"]["0.05"] != st["noise"]["0.0"]  # the encoder sees the perturbed clouds
     assert "encoder:" in (tiny_run / "config.yaml").read_text()
+    z = np.load(tiny_run / "latents.npz")  # one aggregated latent per test task
+    assert z["latents"].shape[0] == z["params"].shape[0] == 2 and list(z["param_names"]) == [
+        "poisson_ratio"
+    ]
     assert list((tiny_run / "csv").glob("**/metrics.csv"))
     ckpt = torch.load(tiny_run / "checkpoints" / "best.ckpt", weights_only=True)
     assert "state_dict" in ckpt and "hyper_parameters" in ckpt
@@ -197,7 +202,6 @@ def test_missing_data_is_built(tmp_path):
 
 
 def test_ood_split_trains_in_the_middle_and_tests_on_the_tails(tmp_path):
-    import numpy as np
 
     from peach_plugins.scenes.deforming_block import OOD_CUTS
 

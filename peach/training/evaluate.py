@@ -175,3 +175,18 @@ def stability(
     for f in dropout_fractions:
         out["dropout"][str(f)] = run(_dropout(f, gen))[0] if uses_points and f > 0 else clean_mse
     return out
+
+
+@torch.no_grad()
+def task_latents(model: PeachModule, dataset: EpisodeDataset, n_context: int) -> dict | None:
+    """Aggregated latent of every task from its first ``n_context`` trajectories, with the
+    task's raw parameters: {"latents" [tasks, d], "params" [tasks, A]}; None without latents."""
+    model.eval()
+    if not model.encoder.provides_latent:
+        return None
+    lat, par = [], []
+    for i in range(dataset.store.n_tasks):
+        batch = collate([dataset[eval_episodes(dataset.store, n_context, n_context, 1)[i]]])
+        lat.append(model.encode(batch)[1][0].cpu())
+        par.append(torch.as_tensor(dataset.store.params(i)))
+    return {"latents": torch.stack(lat).numpy(), "params": torch.stack(par).numpy()}

@@ -8,6 +8,7 @@ import os
 import time
 from pathlib import Path
 
+import numpy as np
 import torch
 from omegaconf import DictConfig, OmegaConf
 
@@ -17,7 +18,7 @@ from peach.data.normalize import compute_stats
 from peach.errors import ConfigError
 from peach.interfaces import ModelSpec
 from peach.registry import SCENES
-from peach.training.evaluate import evaluate, measure_speed, stability
+from peach.training.evaluate import evaluate, measure_speed, stability, task_latents
 from peach.training.module import PeachModule
 
 log = logging.getLogger("peach")
@@ -271,6 +272,10 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             "stability": robust,
             "best_checkpoint": str(Path(best).relative_to(run_dir)) if best else None,
         }
+        latents = task_latents(model, datasets[eval_splits[0]], n_ctx_max)
+        if latents is not None:  # for the report's latent-space plot
+            names = np.array(stores["train"].attrs["param_names"])
+            np.savez(run_dir / "latents.npz", param_names=names, **latents)
         atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2))
         for lg in loggers:
             lg.log_metrics(
