@@ -9,11 +9,13 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from peach.cli.report import main as cli_main
 from peach.report import build_report, pareto_front
 from peach.report.collect import collect
+from peach.report.latents import load_latents, pca2
 from peach.report.style import FALLBACK_COLORS, METHOD_COLORS, method_color
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -140,6 +142,11 @@ def test_every_file_is_written(report):
         assert f"({n}.md)" in index and f"({n}.png)" in index
     assert "28 runs read" in index and "2 skipped" in index
     assert "unreadable JSON" in index and "missing keys: method, test.rollout_mse" in index
+    # runs without `stability` and latents.npz: no latent section, stability as before
+    assert "Latent space: not written — no run has a latents.npz" in index
+    assert not (out / "latent_space.md").exists() and not (out / "latent_space.png").exists()
+    stab = (out / "stability.md").read_text()
+    assert "diverged" not in stab and "noise" not in stab and "###" not in stab
 
 
 def test_tables_hold_mean_and_std_over_seeds(report):
@@ -169,8 +176,8 @@ def test_tables_hold_mean_and_std_over_seeds(report):
 
 def test_method_colours_identical_across_plots(report):
     seen: dict[str, set[str]] = {}
+    assert all(report.sections[n].written for n in NAMES)
     for name, sec in report.sections.items():
-        assert sec.written, name
         for m, cols in sec.colors.items():
             assert cols == {method_color(m)}, (name, m, cols)
             seen.setdefault(m, set()).update(cols)
@@ -276,3 +283,113 @@ def test_real_demo_runs(tmp_path):
         assert (out / f"{n}.png").is_file()
     speed = (out / "speed_accuracy.md").read_text()
     assert "156.5" in speed  # 56.128 ms encoding (C=8) + 100.395 ms rollout
+
+
+def _add_outputs(d: Path, stability="absent", latents=None) -> None:
+    """Give the run in ``d`` a ``stability`` block (``None``: null) and a latents.npz."""
+    if stability != "absent":
+        m = json.loads((d / "metrics.json").read_text())
+        m["stability"] = stability
+        (d / "metrics.json").write_text(json.dumps(m))
+    if isinstance(latents, dict):
+        np.savez(d / "latents.npz", **latents)
+    elif latents is not None:
+        (d / "latents.npz").write_bytes(latents)
+
+
+def _stability_block(mse8: float, diverged: float, flat: bool) -> dict:
+    noise = {"0.0": 1, "0.005": 1.5, "0.01": 2, "0.02": 4, "0.05": 10}
+    dropout = {"0.0": 1, "0.25": 1.2, "0.5": 2, "0.75": 5}
+    return {
+        "context_size": 8,
+        "diverge_factor": 10.0,
+        "diverged_fraction": diverged,
+        "noise": {k: mse8 * (1 if flat else v) for k, v in noise.items()},
+        "dropout": {k: mse8 * (1 if flat else v) for k, v in dropout.items()},
+    }
+
+
+@pytest.fixture(scope="module")
+def robust(tmp_path_factory):
+    """scene_a: PEACH (stability, latents of seed 0), Oracle (stability, no latents) and
+    No Context (stability null / absent), 2 seeds each; scene_b: one old-style PEACH run
+    with a broken latents.npz."""
+    root = tmp_path_factory.mktemp("robust")
+    rng = np.random.default_rng(0)
+    youngs = rng.uniform(1e4, 1e5, 24)  # raw physical units
+    poisson = rng.uniform(0.2, 0.45, 24)
+    z = (youngs - youngs.mean()) / youngs.std()
+    latents = np.outer(z, rng.normal(size=8)) + 0.05 * rng.normal(size=(24, 8))
+    lat = {
+        "latents": latents.astype(np.float32),
+        "params": np.stack([youngs, poisson], axis=1).astype(np.float32),
+        "param_names": np.array(["youngs_modulus", "poisson_ratio"]),
+    }
+    for seed in (0, 1):
+        for method, div in (("peach", 0.1 + 0.2 * seed), ("oracle", 0.0), ("no_context", None)):
+            mse8 = BASE[(method, "both" if method == "peach" else "none")] * (1 + 2 * seed)
+            d = root / f"{method}_seed{seed}"
+            aux = "both" if method == "peach" else "none"
+            _write_run(d, "scene_a", method, aux, seed, mse8, SPEED[method])
+            if method == "no_context":
+                _add_outputs(d, stability=None if seed == 0 else "absent")
+            else:
+                # seed 1's latents are never read: the first seed is taken
+                latents = (lat if seed == 0 else b"not npz") if method == "peach" else None
+                _add_outputs(d, _stability_block(mse8, div, method == "oracle"), latents)
+    d = root / "old_b"
+    _write_run(d, "scene_b", "peach", "both", 0, 1e-3, SPEED["peach"])
+    _add_outputs(d, latents=b"not npz")
+    out = tmp_path_factory.mktemp("robust_report")
+    return build_report([root], out)
+
+
+def test_stability_noise_dropout_and_divergence(robust):
+    out = robust.out
+    for n in ("stability", "latent_space"):
+        assert (out / f"{n}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"({n}.md)" in (out / "index.md").read_text()
+    stab = (out / "stability.md").read_text()
+    # diverged fraction per seed 0.1 and 0.3: mean 0.2, sample std 0.14
+    assert _cell(stab, "PEACH", "diverged fraction") == "0.2 ± 0.14 (n=2)"
+    assert _cell(stab, "Oracle", "diverged fraction") == "0 ± 0 (n=2)"
+    assert _cell(stab, "No Context", "diverged fraction") == "—"
+    assert _cell(stab, "PEACH", "growth final/first") == "10 ± 0 (n=2)"  # per-step kept
+    scene_a, scene_b = stab.split("## Scene B")
+    assert "### Scene A: MSE under test-time point-cloud noise" in scene_a
+    assert "### Scene A: MSE under point dropout" in scene_a
+    assert "σ=0.005" in scene_a and "drop 0.75" in scene_a
+    assert "2.00e-02 ± 1.41e-02 (n=2)" in scene_a  # PEACH at noise 0.05: 10x the clean MSE
+    assert "diverged" not in scene_b and "###" not in scene_b  # old run: table as before
+    g = next(
+        g for g in robust.sections["stability"].data["rows"]["scene_a"] if g.key.method == "peach"
+    )
+    levels, stats = g.robustness("dropout")
+    assert levels == [0.0, 0.25, 0.5, 0.75] and stats[-1].mean == pytest.approx(1e-2)
+    for name in ("stability", "latent_space"):
+        for m, cols in robust.sections[name].colors.items():
+            assert cols == {method_color(m)}, (name, m, cols)
+    assert set(robust.sections["stability"].colors) == {"peach", "oracle", "no_context"}
+
+
+def test_latent_space_pca_tracks_the_parameter(robust):
+    sec = robust.sections["latent_space"]
+    assert sec.written and set(sec.colors) == {"peach"}
+    (entry,) = sec.data["entries"]  # Oracle and No Context have no latent
+    assert entry["run"].seed == 0 and entry["run"].run_dir.name == "peach_seed0"
+    lat = (robust.out / "latent_space.md").read_text()
+    assert float(_cell(lat, "PEACH", "corr(PC1, youngs_modulus)")) > 0.95
+    assert float(_cell(lat, "PEACH", "corr(PC1, poisson_ratio)")) < 0.5
+    assert float(_cell(lat, "PEACH", "explained PC1").rstrip("%")) > 90
+    assert "peach_seed0/latents.npz" in _cell(lat, "PEACH", "run")
+    # scene_b's broken file is reported, not fatal
+    assert "old_b/latents.npz" in lat and "not an .npz archive" in lat
+    assert "left out of latent_space" in (robust.out / "index.md").read_text()
+    assert isinstance(
+        load_latents(entry["run"].latents_path.parent.parent / "old_b" / "latents.npz"), str
+    )
+    # PCA: centred, sign fixed by the largest loading, ratios of the variance
+    x = np.array([[0.0, 0.0], [2.0, 0.2], [4.0, -0.2], [6.0, 0.0]])
+    scores, (r1, r2) = pca2(x)
+    assert scores[:, 0] == pytest.approx([-3, -1, 1, 3], abs=0.02)
+    assert r1 + r2 == pytest.approx(1.0) and r1 > 0.99

@@ -16,7 +16,7 @@ def _parser() -> argparse.ArgumentParser:
         prog=PROG,
         description=(
             "Tables (Markdown) and plots (PNG) from training runs: main results, context size, "
-            "ablations, speed vs. accuracy, rollout stability; index.md links them all. "
+            "ablations, speed vs. accuracy, rollout stability (per step, test-time noise and dropout, divergence), latent space (PCA); index.md links them all. "
             "Runs are grouped by scene, method, aux, augmentation and model size; seeds are "
             "the replicates (mean ± std)."
         ),

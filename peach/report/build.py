@@ -16,6 +16,7 @@ from peach.report.groups import (
     primary_groups,
     speed_groups,
 )
+from peach.report.latents import load_latents, project
 from peach.report.style import augment_label, sort_aux, sort_methods
 
 SECTIONS: dict[str, tuple[str, str]] = {
@@ -29,7 +30,16 @@ SECTIONS: dict[str, tuple[str, str]] = {
         "Speed vs. accuracy",
         "inference time per trajectory against MSE, Pareto front, FEM reference",
     ),
-    "stability": ("Stability", "rollout error against time step and its growth"),
+    "stability": (
+        "Stability",
+        "rollout error against time step and its growth; MSE under test-time point-cloud "
+        "noise and point dropout, fraction of diverged rollouts",
+    ),
+    "latent_space": (
+        "Latent space",
+        "PCA of the task latents coloured by each physical parameter; correlation of PC1 "
+        "with the parameters",
+    ),
 }
 OUTPUT_FILES = [f"{name}.{ext}" for name in SECTIONS for ext in ("md", "png")] + ["index.md"]
 
@@ -198,7 +208,9 @@ def build_report(
     sections[sec.name] = sec
 
     # 5. stability
-    st_rows = {s: [g for g in rows[s] if g.per_step() is not None] for s in scenes}
+    st_rows = {
+        s: [g for g in rows[s] if g.per_step() is not None or g.stability_runs()] for s in scenes
+    }
     st_scenes = [s for s in scenes if st_rows[s]]
     if st_scenes:
         sec = Section("stability", True, data={"scenes": st_scenes, "rows": st_rows})
@@ -206,7 +218,47 @@ def build_report(
         (out / "stability.md").write_text(tables.stability(st_scenes, st_rows))
         sec.files = [out / "stability.md", out / "stability.png"]
     else:
-        sec = Section("stability", False, "no run has test.rollout_mse_per_step")
+        sec = Section("stability", False, "no run has test.rollout_mse_per_step or stability")
+    sections[sec.name] = sec
+
+    # 6. latent space: the first seed with a latents file per (scene, method)
+    entries, not_used = [], []
+    for s in scenes:
+        for home in rows[s]:
+            others = [g for g in groups if g.key.scene == s and g.key.method == home.key.method]
+            g = next((g for g in [home, *others] if g.latents_run() is not None), None)
+            if g is None:
+                continue
+            run = g.latents_run()
+            lat = load_latents(run.latents_path)
+            if isinstance(lat, str):
+                msg = f"`{_shown(run.latents_path)}` ({s}/{g.key.method}): {lat}"
+                not_used.append(msg)
+                warnings.append(f"latents file {msg}; left out of latent_space")
+                continue
+            entries.append(
+                {
+                    "scene": s,
+                    "group": g,
+                    "run": run,
+                    "run_shown": _shown(run.latents_path),
+                    "latents": lat,
+                    "projection": project(lat),
+                }
+            )
+    if entries:
+        sec = Section("latent_space", True, data={"entries": entries})
+        sec.colors = plots.latent_space(out / "latent_space.png", entries)
+        (out / "latent_space.md").write_text(tables.latent_space(entries, not_used))
+        sec.files = [out / "latent_space.md", out / "latent_space.png"]
+    elif not_used:
+        sec = Section("latent_space", False, "no latents.npz could be used (see Notes)")
+    else:
+        sec = Section(
+            "latent_space",
+            False,
+            "no run has a latents.npz (only runs of methods with a latent write one)",
+        )
     sections[sec.name] = sec
 
     # outputs of an earlier report in the same folder that this one did not write

@@ -23,6 +23,7 @@ import yaml
 from peach.errors import PeachError
 
 METRICS_SUFFIX = "metrics.json"
+LATENTS_SUFFIX = "latents.npz"
 
 
 class ReportInputError(PeachError):
@@ -50,6 +51,17 @@ class GroupKey:
 
 
 @dataclass(frozen=True)
+class Stability:
+    """``metrics.json["stability"]``: test MSE under perturbed context point clouds."""
+
+    diverged_fraction: float | None
+    noise: dict[float, float]  # test-time noise std (normalised units) -> MSE
+    dropout: dict[float, float]  # fraction of context points dropped -> MSE
+    context_size: int | None = None
+    diverge_factor: float | None = None
+
+
+@dataclass(frozen=True)
 class Run:
     """One training run, as far as the report needs it."""
 
@@ -69,6 +81,8 @@ class Run:
     n_params: int | None = None
     base_scene: str = ""
     config_path: Path | None = None
+    stability: Stability | None = None
+    latents_path: Path | None = None
 
     @property
     def run_dir(self) -> Path:
@@ -148,6 +162,14 @@ def config_path_for(metrics_path: Path) -> Path | None:
     return next((c for c in candidates if c.is_file()), None)
 
 
+def latents_path_for(metrics_path: Path) -> Path | None:
+    """``latents.npz`` next to ``metrics.json`` (``<prefix>latents.npz`` next to
+    ``<prefix>metrics.json``), if there is one."""
+    d, name = metrics_path.parent, metrics_path.name
+    f = d / f"{name[: -len(METRICS_SUFFIX)]}{LATENTS_SUFFIX}"
+    return f if f.is_file() else None
+
+
 def _get(d, *keys):
     for k in keys:
         if not isinstance(d, dict) or k not in d:
@@ -176,6 +198,55 @@ def _by_context(d) -> dict[int, float] | None:
             return None
         out[c] = float(v)
     return dict(sorted(out.items()))
+
+
+def _by_level(d) -> dict[float, float] | None:
+    """``{"0.0": 0.1, "0.25": 0.2}`` -> ``{0.0: 0.1, 0.25: 0.2}``; None if it is not such a
+    mapping (an empty mapping is ``{}``). Values may be NaN (a level where no rollout was
+    finite)."""
+    if not isinstance(d, dict):
+        return None
+    out = {}
+    for k, v in d.items():
+        try:
+            level = float(k)
+        except (TypeError, ValueError):
+            return None
+        if v is None:
+            v = math.nan
+        if _number(v) is None or not math.isfinite(level):
+            return None
+        out[level] = float(v)
+    return dict(sorted(out.items()))
+
+
+def _stability(block, path: Path, warnings: list[str]) -> Stability | None:
+    """The ``stability`` block, or None when it is absent / null (older runs) or unusable."""
+    if block is None:
+        return None
+    if not isinstance(block, dict):
+        warnings.append(f"{path}: 'stability' is not an object; ignored")
+        return None
+    curves = {}
+    for name in ("noise", "dropout"):
+        curve = _by_level(block.get(name, {}))
+        if curve is None:
+            warnings.append(f"{path}: stability.{name} is not a mapping {{level: number}}; ignored")
+            curve = {}
+        curves[name] = curve
+    div = _number(block.get("diverged_fraction"))
+    if div is not None and not math.isfinite(div):
+        div = None
+    if div is None and not curves["noise"] and not curves["dropout"]:
+        return None
+    ctx = block.get("context_size")
+    return Stability(
+        diverged_fraction=div,
+        noise=curves["noise"],
+        dropout=curves["dropout"],
+        context_size=ctx if isinstance(ctx, int) and not isinstance(ctx, bool) else None,
+        diverge_factor=_number(block.get("diverge_factor")),
+    )
 
 
 def size_label(config: dict | None, metrics: dict) -> str:
@@ -271,4 +342,6 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
         n_params=int(n_params) if n_params is not None and math.isfinite(n_params) else None,
         base_scene=scene,
         config_path=cfg_path,
+        stability=_stability(m.get("stability"), Path(path), warnings),
+        latents_path=latents_path_for(Path(path)),
     )

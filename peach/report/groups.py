@@ -103,6 +103,40 @@ class Group:
             ratios.append(last / first if first > 0 else math.nan)
         return mean_std(ratios)
 
+    def stability_runs(self) -> list[Run]:
+        return [r for r in self.runs if r.stability is not None]
+
+    def diverged(self) -> Stat:
+        """Fraction of test rollouts that diverged (``stability.diverged_fraction``)."""
+        return mean_std(
+            r.stability.diverged_fraction
+            for r in self.stability_runs()
+            if r.stability.diverged_fraction is not None
+        )
+
+    def robustness(self, kind: str) -> tuple[list[float], list[Stat]] | None:
+        """MSE against the ``kind`` ("noise" or "dropout") level, mean ± std over seeds.
+
+        Only levels every run with that curve was tested at; NaN values (no finite rollout)
+        are left out of a level's statistics. None when no run has the curve (or the runs share
+        no level).
+        """
+        curves = [getattr(r.stability, kind) for r in self.stability_runs()]
+        curves = [c for c in curves if c]
+        if not curves:
+            return None
+        levels = sorted(set.intersection(*(set(c) for c in curves)))
+        if not levels:
+            return None
+        stats = [mean_std(c[x] for c in curves if math.isfinite(c[x])) for x in levels]
+        return levels, stats
+
+    def latents_run(self) -> Run | None:
+        """The first seed's run (lowest seed, unknown seeds last) that has a latents file."""
+        rs = [r for r in self.runs if r.latents_path is not None]
+        rs.sort(key=lambda r: (r.seed is None, r.seed or 0, str(r.metrics_path)))
+        return rs[0] if rs else None
+
     def label(self) -> str:
         from peach.report.style import augment_label
 

@@ -21,6 +21,7 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from peach.report.groups import Group
 from peach.report.style import (
+    PARAM_CMAP,
     REFERENCE_COLOR,
     augment_label,
     method_color,
@@ -331,32 +332,158 @@ def speed_accuracy(path: Path, panels: list[dict], all_sizes: list[str]) -> Colo
     return dict(colors)
 
 
+ROBUSTNESS_PANELS: dict[str, tuple[str, str]] = {
+    "noise": ("MSE vs test-time noise", "test-time point-cloud noise std (normalised)"),
+    "dropout": ("MSE vs dropout fraction", "fraction of context points dropped"),
+}
+
+
+def stability_panels(groups: list[Group]) -> list[str]:
+    """The stability panels a scene's groups fill: "per_step", "noise", "dropout"."""
+    kinds = ["per_step"] if any(g.per_step() is not None for g in groups) else []
+    return kinds + [k for k in ROBUSTNESS_PANELS if any(g.robustness(k) for g in groups)]
+
+
+def _per_step_panel(ax, groups: list[Group], colors: Colors, methods: set) -> None:
+    extent = []
+    for g in groups:
+        curve = g.per_step()
+        if curve is None:
+            continue
+        mean, std, _ = curve
+        t = np.arange(1, len(mean) + 1)
+        keep = np.isfinite(mean) & (mean > 0)
+        if not keep.any():
+            continue
+        (line,) = ax.plot(t[keep], mean[keep], color=method_color(g.key.method), lw=1.5)
+        _record(colors, g.key.method, line.get_color())
+        lo, hi = _band(mean[keep], std[keep])
+        ax.fill_between(t[keep], lo, hi, color=line.get_color(), alpha=0.12, lw=0)
+        methods.add(g.key.method)
+        extent += [*lo, *hi]
+    _log_axis(ax, extent)
+    ax.set_xlabel("time step")
+    ax.set_ylabel("rollout MSE at step")
+    ax.grid(which="major", alpha=0.3)
+
+
+def _robustness_panel(
+    ax, kind: str, groups: list[Group], colors: Colors, methods: set
+) -> list[int]:
+    """MSE against the perturbation level (mean over seeds, band = std, log y); returns the
+    context sizes the curves were measured at."""
+    extent, contexts = [], set()
+    for g in groups:
+        curve = g.robustness(kind)
+        if curve is None:
+            continue
+        levels, stats = curve
+        x = np.array(levels, dtype=float)
+        mean = np.array([s.mean for s in stats])
+        std = np.array([s.std for s in stats])
+        keep = np.isfinite(mean) & (mean > 0)
+        if not keep.any():
+            continue
+        (line,) = ax.plot(
+            x[keep], mean[keep], marker="o", ms=4, color=method_color(g.key.method), lw=1.5
+        )
+        _record(colors, g.key.method, line.get_color())
+        lo, hi = _band(mean[keep], std[keep])
+        ax.fill_between(x[keep], lo, hi, color=line.get_color(), alpha=0.12, lw=0)
+        methods.add(g.key.method)
+        extent += [*lo, *hi]
+        contexts |= {
+            r.stability.context_size for r in g.stability_runs() if r.stability.context_size
+        }
+    _log_axis(ax, extent)
+    ax.set_xlabel(ROBUSTNESS_PANELS[kind][1])
+    ax.set_ylabel("full-rollout MSE")
+    ax.grid(which="major", alpha=0.3)
+    return sorted(contexts)
+
+
 def stability(path: Path, scenes: list[str], rows: dict[str, list[Group]]) -> Colors:
-    """Rollout error per time step (mean over seeds, band = std), one line per method."""
+    """Rollout error per time step (mean over seeds, band = std), one line per method.
+
+    Where runs have a ``stability`` block, each scene is a row of panels: per-step error,
+    MSE against test-time noise and MSE against point dropout (a panel no run of any scene
+    has is left out; a cell only its scene lacks stays empty).
+    """
     colors: Colors = defaultdict(set)
-    fig, axes = _figure(len(scenes))
+    methods: set = set()
+    kinds_of = {s: stability_panels(rows[s]) for s in scenes}
+    columns = [
+        k for k in ("per_step", *ROBUSTNESS_PANELS) if any(k in v for v in kinds_of.values())
+    ]
+    if columns in ([], ["per_step"]):  # runs without a stability block: one panel per scene
+        fig, axes = _figure(len(scenes))
+        for ax, scene in zip(axes, scenes, strict=True):
+            _per_step_panel(ax, rows[scene], colors, methods)
+            ax.set_title(scene_label(scene), fontsize=10)
+        _save(fig, path, _method_handles(methods))
+        return dict(colors)
+
+    n_cols = len(columns)
+    fig = Figure(figsize=(4.2 * n_cols, 3.4 * len(scenes) + 0.9), dpi=DPI)
+    FigureCanvasAgg(fig)
+    for i, scene in enumerate(scenes):
+        for j, kind in enumerate(columns):
+            if kind not in kinds_of[scene]:
+                continue
+            ax = fig.add_subplot(len(scenes), n_cols, i * n_cols + j + 1)
+            if kind == "per_step":
+                _per_step_panel(ax, rows[scene], colors, methods)
+                title = "error per time step"
+            else:
+                cs = _robustness_panel(ax, kind, rows[scene], colors, methods)
+                title = ROBUSTNESS_PANELS[kind][0]
+                if cs:
+                    title += f" (C={'/'.join(map(str, cs))})"
+            ax.set_title(f"{scene_label(scene)}: {title}", fontsize=9)
+    _save(fig, path, _method_handles(methods))
+    return dict(colors)
+
+
+def latent_space(path: Path, entries: list[dict]) -> Colors:
+    """PCA of each (scene, method)'s task latents: one row per entry, one scatter per physical
+    parameter (colour = the parameter, colour bar named after it; points edged in the method's
+    colour), titled with the variance the two components explain.
+
+    ``entries``: ``{"scene", "group", "run", "latents": Latents, "projection": Projection}``.
+    """
+    colors: Colors = defaultdict(set)
+    n_cols = max(max(len(e["latents"].param_names) for e in entries), 1)
+    fig = Figure(figsize=(4.0 * n_cols, 3.5 * len(entries) + 0.9), dpi=DPI)
+    FigureCanvasAgg(fig)
     methods = set()
-    for ax, scene in zip(axes, scenes, strict=True):
-        extent = []
-        for g in rows[scene]:
-            curve = g.per_step()
-            if curve is None:
-                continue
-            mean, std, _ = curve
-            t = np.arange(1, len(mean) + 1)
-            keep = np.isfinite(mean) & (mean > 0)
-            if not keep.any():
-                continue
-            (line,) = ax.plot(t[keep], mean[keep], color=method_color(g.key.method), lw=1.5)
-            _record(colors, g.key.method, line.get_color())
-            lo, hi = _band(mean[keep], std[keep])
-            ax.fill_between(t[keep], lo, hi, color=line.get_color(), alpha=0.12, lw=0)
-            methods.add(g.key.method)
-            extent += [*lo, *hi]
-        _log_axis(ax, extent)
-        ax.set_xlabel("time step")
-        ax.set_ylabel("rollout MSE at step")
-        ax.set_title(scene_label(scene), fontsize=10)
-        ax.grid(which="major", alpha=0.3)
+    for i, e in enumerate(entries):
+        g, lat, proj = e["group"], e["latents"], e["projection"]
+        m = g.key.method
+        c = method_color(m)
+        methods.add(m)
+        pc = proj.scores
+        seed = "?" if e["run"].seed is None else e["run"].seed
+        ev = " · ".join(
+            f"PC{k + 1} {v:.1%}" if math.isfinite(v) else f"PC{k + 1} —"
+            for k, v in enumerate(proj.explained)
+        )
+        names = lat.param_names or (None,)
+        for j, name in enumerate(names):
+            ax = fig.add_subplot(len(entries), n_cols, i * n_cols + j + 1)
+            kw = {"s": 26, "edgecolors": c, "linewidths": 0.8}
+            if name is None:
+                sc = ax.scatter(pc[:, 0], pc[:, 1], color=c, **kw)
+            else:
+                values = lat.params[:, j]
+                sc = ax.scatter(pc[:, 0], pc[:, 1], c=values, cmap=PARAM_CMAP, **kw)
+                fig.colorbar(sc, ax=ax, label=name)
+            _record(colors, m, sc.get_edgecolor()[0])
+            ax.set_xlabel("PC1")
+            ax.set_ylabel("PC2")
+            ax.set_title(
+                f"{scene_label(e['scene'])} · {method_label(m)} (seed {seed})\n{ev} of variance",
+                fontsize=9,
+            )
+            ax.grid(alpha=0.3)
     _save(fig, path, _method_handles(methods))
     return dict(colors)

@@ -59,6 +59,10 @@ SIZE_MARKERS: tuple[str, ...] = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">
 
 REFERENCE_COLOR = "#000000"  # FEM line and other references
 
+# Colour map of a physical parameter in the latent-space scatter (points are edged in the
+# method's colour, so the method is still recognisable there).
+PARAM_CMAP = "viridis"
+
 
 def method_color(method: str) -> str:
     """The colour of ``method`` (hex); fixed for known names, hash-chosen for others."""
@@ -115,6 +119,21 @@ def fmt_stat(mean: float, std: float, n: int, show_n: bool = True) -> str:
     if show_n:
         text += f" (n={n})"
     return text
+
+
+def fmt_ratio(mean: float, std: float, n: int) -> str:
+    """A dimensionless mean ± std over seeds, ``0.2 ± 0.14 (n=2)``; ``—`` without values."""
+    if not n or not math.isfinite(mean):
+        return "—"
+    text = f"{mean:.3g}"
+    if n > 1 and math.isfinite(std):
+        text += f" ± {std:.2g}"
+    return text + f" (n={n})"
+
+
+def fmt_level(x: float) -> str:
+    """A noise std or dropout fraction as written in ``metrics.json`` (0.005, 0.25)."""
+    return f"{x:g}"
 
 
 def fmt_ms(x: float) -> str:

@@ -7,7 +7,9 @@ import math
 from peach.report.groups import Group, Stat
 from peach.report.style import (
     augment_label,
+    fmt_level,
     fmt_ms,
+    fmt_ratio,
     fmt_stat,
     fmt_value,
     method_label,
@@ -207,6 +209,33 @@ def speed_accuracy(panels: list[dict]) -> str:
     return "\n".join(out)
 
 
+ROBUSTNESS_TABLES = {
+    "noise": ("MSE under test-time point-cloud noise", "σ="),
+    "dropout": ("MSE under point dropout", "drop "),
+}
+
+
+def _any_stability(scenes: list[str], rows: dict[str, list[Group]]) -> bool:
+    return any(g.stability_runs() for s in scenes for g in rows[s])
+
+
+def _stability_note(scenes: list[str], rows: dict[str, list[Group]]) -> str:
+    runs = [r for s in scenes for g in rows[s] for r in g.stability_runs()]
+    cs = sorted({r.stability.context_size for r in runs if r.stability.context_size})
+    fs = sorted({r.stability.diverge_factor for r in runs if r.stability.diverge_factor})
+    c = f"C={'/'.join(map(str, cs))}" if cs else "the largest context size"
+    f = "/".join(f"{x:g}" for x in fs) if fs else "diverge_factor"
+    return (
+        f"Noise, dropout and divergence from `stability` in metrics.json ({c}): full-rollout "
+        "test MSE when the context point clouds get Gaussian noise of the given std (normalised "
+        "units) or lose the given fraction of their points (mean ± std over seeds; a method "
+        "whose encoder reads no point cloud shows its clean MSE at every level). Diverged = "
+        f"fraction of clean test rollouts that are non-finite or have an MSE above {f}× that "
+        "of staying at the initial state, mean ± std over seeds. Runs without `stability` show "
+        "—."
+    )
+
+
 def stability(scenes: list[str], rows: dict[str, list[Group]]) -> str:
     out = [
         "# Rollout stability: error against time step\n",
@@ -214,45 +243,122 @@ def stability(scenes: list[str], rows: dict[str, list[Group]]) -> str:
         "From `test.rollout_mse_per_step` (largest context size). Growth = final-step / "
         "first-step MSE per seed, then mean ± std over seeds. " + STAT_NOTE + "\n",
     ]
+    if _any_stability(scenes, rows):
+        out.append(_stability_note(scenes, rows) + "\n")
     for s in scenes:
+        groups = [g for g in rows[s] if g.per_step() is not None or g.stability_runs()]
+        show_div = any(g.diverged().n for g in groups)
         table = []
-        for g in rows[s]:
+        for g in groups:
             curve = g.per_step()
             if curve is None:
-                continue
-            mean, _, n = curve
-            table.append(
-                [
-                    method_label(g.key.method),
-                    f"aux={g.key.aux}, {g.key.size}",
+                row = ["—"] * 4
+            else:
+                mean, _, n = curve
+                row = [
                     str(len(mean)),
                     fmt_value(float(mean[0])),
                     fmt_value(float(mean[-1])),
                     _growth(g.growth()),
                 ]
-            )
+            row = [method_label(g.key.method), f"aux={g.key.aux}, {g.key.size}"] + row
+            if show_div:
+                d = g.diverged()
+                row.append(fmt_ratio(d.mean, d.std, d.n))
+            table.append(row)
         if table:
             out.append(f"## {scene_label(s)}\n")
+            header = [
+                "method",
+                "variant",
+                "steps",
+                "first-step MSE",
+                "final-step MSE",
+                "growth final/first",
+            ]
+            if show_div:
+                header.append("diverged fraction")
+            out.append(md_table(header, table))
+        for kind, (title, prefix) in ROBUSTNESS_TABLES.items():
+            curves = [(g, g.robustness(kind)) for g in groups]
+            curves = [(g, c) for g, c in curves if c is not None]
+            if not curves:
+                continue
+            levels = sorted({x for _, (xs, _) in curves for x in xs})
+            out.append(f"### {scene_label(s)}: {title}\n")
             out.append(
                 md_table(
+                    ["method", "variant"] + [prefix + fmt_level(x) for x in levels],
                     [
-                        "method",
-                        "variant",
-                        "steps",
-                        "first-step MSE",
-                        "final-step MSE",
-                        "growth final/first",
+                        [method_label(g.key.method), f"aux={g.key.aux}, {g.key.size}"]
+                        + [_stat(dict(zip(xs, st, strict=True)).get(x, _NONE)) for x in levels]
+                        for g, (xs, st) in curves
                     ],
-                    table,
                 )
             )
     return "\n".join(out)
 
 
+_NONE = Stat(math.nan, math.nan, 0)
+
+
 def _growth(s: Stat) -> str:
-    if not s.n or not math.isfinite(s.mean):
-        return "—"
-    text = f"{s.mean:.3g}"
-    if s.n > 1 and math.isfinite(s.std):
-        text += f" ± {s.std:.2g}"
-    return text + f" (n={s.n})"
+    return fmt_ratio(s.mean, s.std, s.n)
+
+
+def latent_space(entries: list[dict], skipped: list[str]) -> str:
+    """PCA of the task latents per (scene, method); ``entries`` as for the plot, each with
+    ``"run_shown"`` (the latents file as shown to the reader)."""
+    out = [
+        "# Latent space: PCA of the task latents\n",
+        "![latent space](latent_space.png)\n",
+        "One run per scene and method (the first seed of the group shown in the main results "
+        "that has a `latents.npz`; the run is named below). Its latents (one aggregated latent "
+        "per test task, from the largest context size) are centred and projected onto their "
+        "two principal components (numpy SVD). Explained = fraction of the latents' variance "
+        "per component; corr(PC1, p) = |Pearson r| of the first component with the task's raw "
+        "physical parameter p (1: PC1 encodes p linearly; absolute because the sign of a "
+        "component is arbitrary). One seed only: no spread over seeds.\n",
+    ]
+    for s in sorted({e["scene"] for e in entries}):
+        mine = [e for e in entries if e["scene"] == s]
+        names = list(dict.fromkeys(n for e in mine for n in e["latents"].param_names))
+        rows = []
+        for e in mine:
+            g, lat, proj = e["group"], e["latents"], e["projection"]
+            corr = dict(zip(lat.param_names, proj.pc1_corr, strict=True))
+            rows.append(
+                [
+                    method_label(g.key.method),
+                    f"aux={g.key.aux}, {g.key.size}",
+                    "?" if e["run"].seed is None else str(e["run"].seed),
+                    f"`{e['run_shown']}`",
+                    str(lat.n_tasks),
+                    str(lat.dim),
+                    _pct(proj.explained[0]),
+                    _pct(proj.explained[1]),
+                ]
+                + [_corr(corr.get(n, math.nan)) for n in names]
+            )
+        out.append(f"## {scene_label(s)}\n")
+        out.append(
+            md_table(
+                ["method", "variant", "seed", "run", "tasks", "latent dim"]
+                + ["explained PC1", "explained PC2"]
+                + [f"corr(PC1, {n})" for n in names],
+                rows,
+            )
+        )
+    if skipped:
+        out.append("\n## Latents not used\n")
+        out += [f"- {w}" for w in skipped]
+        out.append("")
+    return "\n".join(out)
+
+
+def _pct(x: float) -> str:
+    return f"{x:.1%}" if math.isfinite(x) else "—"
+
+
+def _corr(x: float) -> str:
+    return f"{x:.3f}" if math.isfinite(x) else "—"
