@@ -6,9 +6,9 @@ from dataclasses import replace
 
 import pytest
 import torch
+from sim_cases import LATENT, latent_for, make_spec, make_target
 
 from peach.data.batch import TargetBatch
-from peach.data.random_batch import random_task_batch
 from peach.interfaces.simulator import Simulator, masked_rollout_mse
 from peach.interfaces.spec import ModelSpec
 from peach_plugins.simulators.mango import MangoSimulator
@@ -20,38 +20,11 @@ from peach_plugins.simulators.mango.graph_ops import (
 )
 from peach_plugins.simulators.mango.time_embedding import SinusoidalTimeEmbedding
 
-LATENT = 8
-
-
-def make_spec(has_load: bool = False, n_frames: int = 8) -> ModelSpec:
-    return ModelSpec(
-        dim=2,
-        n_params=2,
-        n_frames=n_frames,
-        n_observed=2,
-        n_points=8,
-        latent_dim=LATENT,
-        has_load=has_load,
-    )
-
 
 def make_sim(spec: ModelSpec, latent_dim: int = LATENT, seed: int = 0, **kw) -> MangoSimulator:
     torch.manual_seed(seed)
     kw = {"width": 16, "n_blocks": 2, **kw}
     return MangoSimulator(spec, latent_dim, **kw)
-
-
-def make_target(spec: ModelSpec, seed: int = 0, n_nodes: int = 20) -> TargetBatch:
-    target = random_task_batch(spec, batch_size=2, n_nodes=n_nodes, seed=seed).target
-    g = torch.Generator().manual_seed(seed + 1)
-    node_type = target.node_type.clone()
-    node_type[:, 10:14] = 3  # a rigid body
-    edge_type = (torch.rand(target.edge_type.shape, generator=g) < 0.3).long()
-    return replace(target, node_type=node_type, edge_type=edge_type)
-
-
-def latent_for(batch_size: int = 2, seed: int = 0) -> torch.Tensor:
-    return torch.randn(batch_size, LATENT, generator=torch.Generator().manual_seed(seed + 7))
 
 
 def test_is_a_simulator_and_output_shape():
