@@ -265,13 +265,18 @@ def test_bad_paths_exit_2_naming_the_path(tmp_path, capsys):
 
 
 def test_real_demo_runs(tmp_path):
-    """docs/results holds peach_metrics.json and no_context_metrics.json side by side."""
-    coll = collect([DEMO])
+    """The demo's two 2,000-step runs, as committed: peach_metrics.json and
+    no_context_metrics.json side by side in one folder."""
+    demo = tmp_path / "demo_runs"
+    demo.mkdir()
+    for name in ("peach_metrics.json", "no_context_metrics.json"):
+        (demo / name).write_bytes((DEMO / name).read_bytes())
+    coll = collect([demo])
     assert sorted(r.method for r in coll.runs) == ["no_context", "peach"] and not coll.skipped
     out = tmp_path / "demo"
     (out).mkdir()
     (out / "ablations.png").write_bytes(b"stale")  # from an earlier report: removed
-    rep = build_report([DEMO], out, fem_seconds={"deforming_block": 0.31})
+    rep = build_report([demo], out, fem_seconds={"deforming_block": 0.31})
     assert not rep.sections["ablations"].written
     assert not (out / "ablations.png").exists() and not (out / "ablations.md").exists()
     index = (out / "index.md").read_text()

@@ -250,14 +250,15 @@ def _stability(block, path: Path, warnings: list[str]) -> Stability | None:
 
 
 def size_label(config: dict | None, metrics: dict) -> str:
-    """``enc64-sim48x8`` from the config's ``sizes``; else ``preset-<name>``; else ``default``."""
+    """``enc64-sim48x8`` from the widths the run used (encoder/simulator ``hparams``, which a
+    ``model_size`` override sets, else the scene's ``sizes``); else ``preset-<name>``."""
     sizes = _get(config, "sizes")
     if isinstance(sizes, dict):
-        enc, sim, blocks = (
-            sizes.get("encoder_width"),
-            sizes.get("simulator_width"),
-            sizes.get("simulator_blocks"),
-        )
+        enc_h = _get(config, "encoder", "hparams") or {}
+        sim_h = _get(config, "simulator", "hparams") or {}
+        enc = enc_h.get("token_dim", enc_h.get("width", sizes.get("encoder_width")))
+        sim = sim_h.get("width", sizes.get("simulator_width"))
+        blocks = sim_h.get("n_blocks", sizes.get("simulator_blocks"))
         parts = []
         if enc is not None:
             parts.append(f"enc{enc}")
