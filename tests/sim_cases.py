@@ -36,3 +36,15 @@ def make_target(spec: ModelSpec, seed: int = 0, n_nodes: int = 20) -> TargetBatc
 
 def latent_for(batch_size: int = 2, seed: int = 0) -> torch.Tensor:
     return torch.randn(batch_size, LATENT, generator=torch.Generator().manual_seed(seed + 7))
+
+
+def check_gradients_reach_every_parameter_and_the_latent(sim, spec: ModelSpec) -> None:
+    """``training_loss`` gives every parameter and the latent a finite, non-zero gradient."""
+    target = make_target(spec)
+    latent = latent_for().requires_grad_(True)
+    sim.training_loss(target, latent).backward()
+    for name, p in sim.named_parameters():
+        assert p.grad is not None, name
+        assert torch.isfinite(p.grad).all(), name
+        assert p.grad.abs().sum() > 0, name
+    assert latent.grad is not None and latent.grad.abs().sum() > 0

@@ -6,7 +6,13 @@ from dataclasses import replace
 
 import pytest
 import torch
-from sim_cases import LATENT, latent_for, make_spec, make_target
+from sim_cases import (
+    LATENT,
+    check_gradients_reach_every_parameter_and_the_latent,
+    latent_for,
+    make_spec,
+    make_target,
+)
 
 from peach.data.batch import TargetBatch
 from peach.interfaces.simulator import Simulator, masked_rollout_mse
@@ -70,15 +76,7 @@ def test_rigid_body_moves_by_one_translation():
 @pytest.mark.parametrize("has_load", [False, True])
 def test_gradients_reach_every_parameter_and_the_latent(has_load):
     spec = make_spec(has_load)
-    sim = make_sim(spec)
-    target = make_target(spec)
-    latent = latent_for().requires_grad_(True)
-    sim.training_loss(target, latent).backward()
-    for name, p in sim.named_parameters():
-        assert p.grad is not None, name
-        assert torch.isfinite(p.grad).all(), name
-        assert p.grad.abs().sum() > 0, name
-    assert latent.grad is not None and latent.grad.abs().sum() > 0
+    check_gradients_reach_every_parameter_and_the_latent(make_sim(spec), spec)
 
 
 def pad_target(target: TargetBatch, n_fake_nodes: int = 5, seed: int = 0) -> TargetBatch:
