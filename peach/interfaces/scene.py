@@ -39,6 +39,8 @@ class Scene(ABC):
     param_names: ClassVar[tuple[str, ...]]
     param_ranges: ClassVar[Mapping[str, tuple[float, float]]]  # for normalisation and docs
     presets: ClassVar[Mapping[str, ScenePreset]]
+    # parameters sampled log-uniformly: normalised (to [-1, 1]) in log space
+    log_params: ClassVar[tuple[str, ...]] = ()
     version: ClassVar[str] = "1"  # bump when the generated data changes
 
     def preset(self, name: str) -> ScenePreset:
