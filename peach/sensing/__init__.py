@@ -7,8 +7,11 @@ Turns simulated mesh trajectories into what the dataset stores besides the mesh:
 
 from peach.sensing.fps import farthest_point_sample, farthest_point_sample_torch
 from peach.sensing.observe2d import observe_2d, sdf_targets_2d
+from peach.sensing.observe3d import observe_3d
 from peach.sensing.raycast2d import Camera2D, cast_cameras_2d, cast_rays_2d
+from peach.sensing.raycast3d import Camera3D, cast_cameras_3d
 from peach.sensing.sdf2d import sample_sdf_queries, signed_distance_2d
+from peach.sensing.sdf3d import sample_sdf_queries_3d, sdf_targets_3d, signed_distance_3d
 
 __all__ = [
     "Camera2D",
@@ -20,4 +23,10 @@ __all__ = [
     "sample_sdf_queries",
     "sdf_targets_2d",
     "signed_distance_2d",
+    "Camera3D",
+    "cast_cameras_3d",
+    "observe_3d",
+    "sample_sdf_queries_3d",
+    "sdf_targets_3d",
+    "signed_distance_3d",
 ]
