@@ -19,19 +19,26 @@ from peach.errors import DataError
 
 
 class TaskStore:
-    """Read-on-demand view of one split file; ``cache`` keeps what was read in memory.
+    """Read-on-demand view of one split file.
 
-    The file handle is opened lazily per process, so a store can cross into DataLoader workers.
+    ``cache`` keeps what was read in memory, up to ``cache_bytes`` (then the oldest entries
+    are dropped), so a split larger than memory streams from disk.  The file handle is opened
+    lazily per process, so a store can cross into DataLoader workers.
     """
 
     def __init__(
-        self, path: str | Path, scene: str | None = None, dim: int | None = None, cache: bool = True
+        self,
+        path: str | Path,
+        scene: str | None = None,
+        dim: int | None = None,
+        cache: bool = True,
+        cache_bytes: int = 4 << 30,
     ) -> None:
         self.path = Path(path)
         if not self.path.exists():
             raise DataError(f"dataset file {self.path} does not exist")
         self.attrs = check_file(self.path, scene=scene, dim=dim)
-        self.cache = cache
+        self.cache, self.cache_bytes, self._cached_bytes = cache, int(cache_bytes), 0
         self._file: h5py.File | None = None
         self._traj: dict[tuple[int, int], dict[str, np.ndarray]] = {}
         f = self._h5()
@@ -59,14 +66,19 @@ class TaskStore:
     def params(self, i: int) -> np.ndarray:
         return self._params[i]
 
-    def traj(self, i: int, j: int) -> dict[str, np.ndarray]:
+    def traj(self, i: int, j: int, cache: bool | None = None) -> dict[str, np.ndarray]:
+        """Arrays of trajectory ``j`` of task ``i``; ``cache`` overrides the store's setting."""
         key = (i, j)
         if key in self._traj:
             return self._traj[key]
         g = self._h5()[self.task_names[i]][traj_name(j)]
         rec = {k: g[k][()] for k in g}
-        if self.cache:
+        if self.cache if cache is None else cache:
             self._traj[key] = rec
+            self._cached_bytes += sum(a.nbytes for a in rec.values())
+            while self._cached_bytes > self.cache_bytes and len(self._traj) > 1:
+                old = self._traj.pop(next(iter(self._traj)))  # dicts keep insertion order
+                self._cached_bytes -= sum(a.nbytes for a in old.values())
         return rec
 
 

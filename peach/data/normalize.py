@@ -11,13 +11,15 @@ import numpy as np
 class Stats:
     """Positions: x_n = (x - pos_mean) / pos_scale (one scale keeps shapes and distances
     isotropic, so point clouds, meshes and SDF values share units).  Parameters map
-    [param_min, param_max] of the training split to [-1, 1].  Loads: f / load_scale."""
+    [param_min, param_max] of the training split to [-1, 1], in log space for the parameters
+    flagged in ``param_log`` (those a scene samples log-uniformly).  Loads: f / load_scale."""
 
     pos_mean: list[float]
     pos_scale: float
     param_min: list[float]
     param_max: list[float]
     load_scale: float = 1.0
+    param_log: list[bool] | None = None  # per parameter; None: all linear
 
     def pos(self, x: np.ndarray) -> np.ndarray:
         return ((x - np.asarray(self.pos_mean)) / self.pos_scale).astype(np.float32)
@@ -26,7 +28,10 @@ class Stats:
         return (d / self.pos_scale).astype(np.float32)
 
     def params(self, p: np.ndarray) -> np.ndarray:
-        lo, hi = np.asarray(self.param_min), np.asarray(self.param_max)
+        lo, hi, p = np.asarray(self.param_min), np.asarray(self.param_max), np.asarray(p)
+        if self.param_log is not None and any(self.param_log):
+            log = np.asarray(self.param_log, dtype=bool)
+            lo, hi, p = (np.where(log, np.log(np.where(log, a, 1.0)), a) for a in (lo, hi, p))
         return (2 * (p - lo) / np.where(hi > lo, hi - lo, 1.0) - 1).astype(np.float32)
 
     def load(self, f: np.ndarray) -> np.ndarray:
@@ -40,14 +45,17 @@ class Stats:
         return cls(**d)
 
 
-def compute_stats(store) -> Stats:
-    """Streaming statistics over every trajectory of ``store`` (a ``TaskStore``)."""
+def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
+    """Streaming statistics over every trajectory of ``store`` (a ``TaskStore``), read one
+    trajectory at a time without caching (a split larger than memory streams through).
+
+    ``log_params``: names of parameters normalised in log space (``Scene.log_params``)."""
     n, s, s2, load2, nload = 0, 0.0, 0.0, 0.0, 0
     params = []
     for i in range(store.n_tasks):
         params.append(store.params(i))
         for j in range(store.n_traj(i)):
-            rec = store.traj(i, j)
+            rec = store.traj(i, j, cache=False)
             x = rec["mesh_pos"].astype(np.float64).reshape(-1, rec["mesh_pos"].shape[-1])
             n += x.shape[0]
             s = s + x.sum(0)
@@ -58,6 +66,12 @@ def compute_stats(store) -> Stats:
     mean = s / n
     var = s2 / n - mean**2
     p = np.stack(params)
+    names = list(store.attrs.get("param_names", []))
+    unknown = sorted(set(log_params) - set(names))
+    if unknown:
+        raise ValueError(f"log_params {unknown} are not parameters of {store.path} ({names})")
+    if (p[:, [names.index(n) for n in log_params]] <= 0).any():
+        raise ValueError(f"{store.path}: log-scaled parameters {list(log_params)} must be > 0")
     load_scale = float(np.sqrt(load2 / nload)) if nload and load2 > 0 else 1.0
     return Stats(
         pos_mean=mean.tolist(),
@@ -65,4 +79,5 @@ def compute_stats(store) -> Stats:
         param_min=p.min(0).tolist(),
         param_max=p.max(0).tolist(),
         load_scale=load_scale,
+        param_log=[n in log_params for n in names] if log_params else None,
     )

@@ -56,6 +56,13 @@ def ensure_data(cfg: DictConfig) -> dict[str, Path]:
     return paths
 
 
+def _log_params(scene: str) -> tuple[str, ...]:
+    """The scene's log-normalised parameters (none when the scene is not registered here)."""
+    from peach.registry import SCENES
+
+    return tuple(getattr(SCENES.get(scene), "log_params", ())) if scene in SCENES else ()
+
+
 def model_spec(cfg: DictConfig, store: TaskStore) -> ModelSpec:
     rec = store.traj(0, 0)
     return ModelSpec(
@@ -122,7 +129,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
     paths = ensure_data(cfg)
     scene, dim = str(cfg.scene.name), int(cfg.scene.dim)
     stores = {s: TaskStore(p, scene=scene, dim=dim) for s, p in paths.items()}
-    stats = compute_stats(stores["train"])
+    stats = compute_stats(stores["train"], log_params=_log_params(scene))
     spec = model_spec(cfg, stores["train"])
     tr = cfg.trainer
     if not 1 <= int(tr.context_min) <= int(tr.context_max):

@@ -1,0 +1,39 @@
+"""Normalisation statistics (log-scaled parameters) and the bounded trajectory cache."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from peach.data.dataset import TaskStore
+from peach.data.normalize import Stats, compute_stats
+
+
+def test_log_params_map_log_range_to_unit_interval():
+    st = Stats([0.0], 1.0, [10.0, 0.0], [1000.0, 1.0], param_log=[True, False])
+    out = st.params(np.array([100.0, 0.5]))
+    np.testing.assert_allclose(out, [0.0, 0.0], atol=1e-6)  # geometric mean -> 0
+    np.testing.assert_allclose(st.params(np.array([10.0, 1.0])), [-1.0, 1.0], atol=1e-6)
+    # round trip through a saved dict (as in checkpoints)
+    assert Stats.from_dict(st.to_dict()).param_log == [True, False]
+
+
+def test_compute_stats_refuses_unknown_log_param(tiny_data):
+    store = TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5")
+    with pytest.raises(ValueError, match="no_such_param"):
+        compute_stats(store, log_params=("no_such_param",))
+    # Poisson ratios are negative too: log scaling is refused, naming the parameter
+    with pytest.raises(ValueError, match="poisson_ratio"):
+        compute_stats(store, log_params=("poisson_ratio",))
+
+
+def test_cache_is_bounded(tiny_data):
+    path = tiny_data / "deforming_block" / "tiny" / "train.h5"
+    one = sum(a.nbytes for a in TaskStore(path).traj(0, 0).values())
+    store = TaskStore(path, cache_bytes=int(2.5 * one))
+    for j in range(store.n_traj(0)):
+        store.traj(0, j)
+    assert 1 <= len(store._traj) <= 3 and store._cached_bytes <= 2.5 * one + one
+    np.testing.assert_array_equal(store.traj(0, 0)["mesh_pos"], TaskStore(path).traj(0, 0)["mesh_pos"])
+    compute_stats(store)  # streams without filling the cache further
+    assert store._cached_bytes <= 2.5 * one + one
