@@ -7,10 +7,11 @@ import h5py
 import numpy as np
 import pytest
 import torch
+import yaml
 from conftest import run_cli
 
 from peach.data.dataset import EpisodeDataset, TaskStore, collate, eval_episodes
-from peach.data.normalize import compute_stats
+from peach.data.normalize import Stats, compute_stats
 from peach.interfaces import ModelSpec
 from peach.training.module import NonFiniteLossError, PeachModule
 
@@ -83,6 +84,44 @@ def test_run_writes_the_contract(tiny_run):
     assert "state_dict" in ckpt and "hyper_parameters" in ckpt
 
 
+def test_qualitative_sample_is_the_model_rollout(tiny_data, tiny_run):
+    """qualitative.npz: task 0's first test target at C = 2, in world units, and ``pred`` is
+    what the trained model's simulator rolls out for it."""
+    z = dict(np.load(tiny_run / "qualitative.npz", allow_pickle=False))
+    store = TaskStore(tiny_data / "deforming_block" / "tiny" / "test.h5")
+    (ep,) = eval_episodes(store, 2, 2, 1)[:1]
+    rec, ctx = store.traj(0, ep.target), [store.traj(0, j) for j in ep.context]
+    T, N, D = rec["mesh_pos"].shape
+    assert (int(z["task"]), int(z["target"])) == (0, ep.target) == (0, 2)
+    assert z["truth"].shape == z["pred"].shape == (T, N, D)
+    np.testing.assert_array_equal(z["truth"], rec["mesh_pos"])
+    np.testing.assert_array_equal(z["cells"], rec["cells"])
+    np.testing.assert_array_equal(z["node_type"], rec["node_type"])
+    K, P = ctx[0]["pc_type"].shape
+    assert z["context_pc"].shape == (2, K, P, D) and z["context_pc_type"].shape == (2, K, P)
+    np.testing.assert_array_equal(z["context_pc"][1], ctx[1]["pc_pos"])
+    np.testing.assert_array_equal(z["context_frames"], ctx[0]["pc_frames"])
+    assert str(z["consumes"]) == "points"
+
+    ckpt = torch.load(tiny_run / "checkpoints" / "best.ckpt", weights_only=True)
+    model = PeachModule(**ckpt["hyper_parameters"])
+    model.load_state_dict(ckpt["state_dict"])
+    model.eval()
+    stats = Stats.from_dict(ckpt["hyper_parameters"]["stats"])
+    cfg = yaml.safe_load((tiny_run / "config.yaml").read_text())
+    ds = EpisodeDataset(store, stats, float(cfg["scene"]["collider_radius"]))
+    batch = collate([ds[ep]])
+    with torch.no_grad():
+        pred = model.simulator.rollout(batch.target, model.encode(batch)[1])[0].numpy()
+    world = pred * stats.pos_scale + np.asarray(stats.pos_mean)
+    np.testing.assert_allclose(z["pred"], world, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(z["pos_mean"], stats.pos_mean)
+    assert float(z["pos_scale"]) == pytest.approx(stats.pos_scale)
+    # frame 0 is the given initial state; later frames are the model's, not the truth
+    np.testing.assert_allclose(z["pred"][0], z["truth"][0], atol=1e-5)
+    assert not np.allclose(z["pred"][-1], z["truth"][-1])
+
+
 def test_same_seed_same_metrics(tiny_data, tiny_run, tmp_path):
     _train(tiny_data, tmp_path, "seed=3")
     a = json.loads((tiny_run / "metrics.json").read_text())["test"]
@@ -129,6 +168,10 @@ def test_no_context_method(tiny_data, tmp_path):
     m = json.loads((tmp_path / "metrics.json").read_text())
     assert m["encoder"] == "none" and m["n_params"]["encoder"] == 0
     assert m["test"]["param_mse"] is None
+    z = np.load(tmp_path / "qualitative.npz", allow_pickle=False)  # no latent, still a sample
+    assert str(z["consumes"]) == "none" and z["pred"].shape == z["truth"].shape
+    assert z["context_pc"].shape[0] == 2 and np.isfinite(z["context_pc"]).all()
+    assert not (tmp_path / "latents.npz").exists()
 
 
 @pytest.mark.parametrize(

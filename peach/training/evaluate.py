@@ -1,5 +1,6 @@
 """Test evaluation: full-rollout MSE at every context size, per-step MSE, parameter MSE and
-latency of the encoder (per context size) and of the rollout."""
+latency of the encoder (per context size) and of the rollout; for the report, the task latents
+and one test rollout in world units (the qualitative panel)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 
+import numpy as np
 import torch
 from torchmetrics import MeanMetric
 
@@ -190,3 +192,41 @@ def task_latents(model: PeachModule, dataset: EpisodeDataset, n_context: int) ->
         lat.append(model.encode(batch)[1][0].cpu())
         par.append(torch.as_tensor(dataset.store.params(i)))
     return {"latents": torch.stack(lat).numpy(), "params": torch.stack(par).numpy()}
+
+
+@torch.no_grad()
+def qualitative_sample(model: PeachModule, dataset: EpisodeDataset, n_context: int) -> dict:
+    """One test rollout for the report's qualitative panel, in world units (plain arrays).
+
+    The first evaluation episode at C = ``n_context`` (task 0, its first target): ``truth``
+    and ``pred`` [T, N, D], ``cells`` [F, 3], ``node_type`` [N], the context clouds
+    ``context_pc`` [C, K, P, D] and ``context_pc_type`` [C, K, P] (data: saved whatever the
+    encoder reads), ``context_frames`` [K] (mesh frames observed in the first context
+    trajectory), ``task``, ``target``, the position normalisation ``pos_mean`` [D] and
+    ``pos_scale`` (to compare errors with metrics.json) and ``consumes`` (what the encoder
+    reads: "points", "mesh", "params" or "none").
+    """
+    model.eval()
+    store, stats = dataset.store, dataset.stats
+    ep = eval_episodes(store, n_context, n_context, 1)[0]
+    device = next(model.parameters()).device
+    batch = collate([dataset[ep]]).to(device)
+    _, latent = model.encode(batch)
+    pred = model.simulator.rollout(batch.target, latent)[0].double().cpu().numpy()
+    mean, scale = np.asarray(stats.pos_mean, dtype=np.float64), float(stats.pos_scale)
+    rec = store.traj(ep.task, ep.target)
+    ctx = [store.traj(ep.task, j) for j in ep.context]
+    return {
+        "truth": np.asarray(rec["mesh_pos"], dtype=np.float32),
+        "pred": (pred * scale + mean).astype(np.float32),
+        "cells": np.asarray(rec["cells"], dtype=np.int64),
+        "node_type": np.asarray(rec["node_type"], dtype=np.int64),
+        "context_pc": np.stack([r["pc_pos"] for r in ctx]).astype(np.float32),
+        "context_pc_type": np.stack([r["pc_type"] for r in ctx]).astype(np.int64),
+        "context_frames": np.asarray(ctx[0]["pc_frames"], dtype=np.int64),
+        "task": np.int64(ep.task),
+        "target": np.int64(ep.target),
+        "pos_mean": mean,
+        "pos_scale": np.float64(scale),
+        "consumes": np.array(str(model.encoder.consumes)),
+    }

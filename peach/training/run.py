@@ -18,7 +18,13 @@ from peach.data.normalize import compute_stats
 from peach.errors import ConfigError
 from peach.interfaces import ModelSpec
 from peach.registry import SCENES
-from peach.training.evaluate import evaluate, measure_speed, stability, task_latents
+from peach.training.evaluate import (
+    evaluate,
+    measure_speed,
+    qualitative_sample,
+    stability,
+    task_latents,
+)
 from peach.training.module import PeachModule
 
 log = logging.getLogger("peach")
@@ -283,6 +289,9 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
         if latents is not None:  # for the report's latent-space plot
             names = np.array(stores["train"].attrs["param_names"])
             np.savez(run_dir / "latents.npz", param_names=names, **latents)
+        # one test rollout in world units for the report's qualitative panel
+        sample = qualitative_sample(model, datasets[eval_splits[0]], n_ctx_max)
+        np.savez(run_dir / "qualitative.npz", **sample)
         atomic_write_text(run_dir / "metrics.json", json.dumps(metrics, indent=2))
         for lg in loggers:
             lg.log_metrics(
