@@ -29,9 +29,10 @@ _INTERIOR, _VA, _VB, _VC, _EAB, _EBC, _ECA = range(7)
 def closest_point_triangles(
     p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Closest points of ``p`` [Q, 1, 3] on triangles ``a, b, c`` [1, F, 3] (broadcast).
+    """Closest points of ``p`` on triangles ``a, b, c``, all [..., 3] (broadcast, e.g. p
+    [Q, 1, 3] against [1, F, 3], or paired rows [M, 3]).
 
-    Returns the closest points [Q, F, 3] and the closest-feature code [Q, F] int8
+    Returns the closest points [..., 3] and the closest-feature code [...] int8
     (region test of Ericson, Real-Time Collision Detection, 5.1.5, vectorised).
     """
     ab, ac = b - a, c - a
@@ -112,25 +113,31 @@ def signed_distance_3d(
     if len(topo.faces) == 0:
         raise ValueError("surface has no triangles")
     face_n, edge_n, vert_n = topo.pseudo_normals(x)
-    tri = x[topo.faces]
-    a, b, c = (tri[None, :, k] for k in range(3))  # [1, F, 3]
+    tri = x[topo.faces]  # [F, 3, 3]
+    centre = tri.mean(1)
+    reach = np.linalg.norm(tri - centre[:, None], axis=2).max(1)  # [F]
     out = np.empty(len(q))
-    step = max(1, _CHUNK // len(topo.faces))
+    step = max(1, _CHUNK // max(len(topo.faces), len(x)))
     for q0 in range(0, len(q), step):
         p = q[q0 : q0 + step]
-        cp, code = closest_point_triangles(p[:, None], a, b, c)
-        d2 = ((cp - p[:, None]) ** 2).sum(2)
+        # Exact search over candidates only: a triangle can hold the closest point only if
+        # its bounding sphere comes closer than the nearest vertex (an upper bound).
+        upper = np.sqrt(((p[:, None] - x[None]) ** 2).sum(2).min(1))  # [q]
+        lower = np.sqrt(((p[:, None] - centre[None]) ** 2).sum(2)) - reach  # [q, F]
+        cq, cf = np.nonzero(lower <= upper[:, None] * (1 + 1e-9) + 1e-12)
+        cp, code = closest_point_triangles(p[cq], tri[cf, 0], tri[cf, 1], tri[cf, 2])
+        d2 = ((cp - p[cq]) ** 2).sum(1)
         d2 = np.where(np.isfinite(d2), d2, np.inf)  # degenerate triangles never win
-        best = np.argmin(d2, axis=1)
-        rows = np.arange(len(p))
-        cb, kb = cp[rows, best], code[rows, best]
+        order = np.lexsort((d2, cq))
+        first = order[np.unique(cq[order], return_index=True)[1]]  # best candidate per query
+        best, cb, kb = cf[first], cp[first], code[first]
         fb = topo.faces[best]
         pn = face_n[best].copy()
         vert = (kb >= _VA) & (kb <= _VC)
         pn[vert] = vert_n[fb[vert, kb[vert] - _VA]]
         edge = kb >= _EAB
         pn[edge] = edge_n[topo.face_edges[best[edge], kb[edge] - _EAB]]
-        dist = np.sqrt(d2[rows, best])
+        dist = np.sqrt(d2[first])
         side = ((p - cb) * pn).sum(1)
         out[q0 : q0 + step] = np.where(side < 0, -dist, dist)
     return out
