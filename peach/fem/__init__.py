@@ -5,7 +5,10 @@ from .assembly import Assembler, element_dofs
 from .contact import CircleContact, composite_gauss, point_in_polygon, segment_distance
 from .mesh import boundary_edges, disk_mesh, trapezoid_mesh
 from .neohookean import NeoHookean, lame_plane_stress, shape_gradients
+from .p2 import edge_load_p1, edge_load_p2, p2_boundary_edges, p2_mesh, p2_shape, quadrature
 from .solver import BandedCholesky, ConvergenceError, IndentationProblem, NewtonResult, newton
+from .svk import StVenantKirchhoffP2, plane_stress_matrix
+from .viscoelastic import KelvinVoigtP2
 
 __all__ = [
     "Assembler",
@@ -25,4 +28,13 @@ __all__ = [
     "segment_distance",
     "shape_gradients",
     "trapezoid_mesh",
+    "KelvinVoigtP2",
+    "StVenantKirchhoffP2",
+    "edge_load_p1",
+    "edge_load_p2",
+    "p2_boundary_edges",
+    "p2_mesh",
+    "p2_shape",
+    "plane_stress_matrix",
+    "quadrature",
 ]
