@@ -56,9 +56,7 @@ def sample_loads(
     return load, centres, signs
 
 
-def simulate_sheet(
-    young: float, rng: np.random.Generator, n_frames: int = 50, n: int = 15
-) -> dict:
+def simulate_sheet(young: float, rng: np.random.Generator, n_frames: int = 50, n: int = 15) -> dict:
     """Sample one trajectory's loads from ``rng`` and simulate it quasi-statically.
 
     Returns ``mesh_pos`` float32 ``[T, N, 3]``, ``cells`` int32 ``[F, 3]`` (CCW seen from +z,
