@@ -16,6 +16,7 @@ from peach.cli.report import main as cli_main
 from peach.report import build_report, pareto_front
 from peach.report.collect import collect
 from peach.report.latents import load_latents, pca2
+from peach.report.qualitative import frame_indices, load_qualitative
 from peach.report.style import FALLBACK_COLORS, METHOD_COLORS, method_color
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,7 +36,7 @@ BASE = {
 SPEED = {"peach": (50.0, 100.0), "oracle": (1.0, 100.0), "no_context": (0.003, 90.0)}
 
 
-def _write_run(d: Path, scene, method, aux, seed, mse8, speed, sizes=SMALL, augment=True):
+def _write_run(d: Path, scene, method, aux, seed, mse8, speed, sizes=SMALL, augment=True, steps=10):
     d.mkdir(parents=True)
     flat = method != "peach"  # only PEACH gets better with more context
     mse = {str(c): mse8 * (1.0 if flat else 1 + (8 - c) / 8) for c in range(1, 9)}
@@ -50,7 +51,7 @@ def _write_run(d: Path, scene, method, aux, seed, mse8, speed, sizes=SMALL, augm
         "seed": seed,
         "preset": "small",
         "n_params": {"encoder": 1, "simulator": 2, "aux": 0, "total": 3},
-        "train": {"steps": 10, "wall_s": 1.0},
+        "train": {"steps": steps, "wall_s": 1.0},
         "test": {
             "rollout_mse": mse,
             # grows 10x from the first to the last of 10 steps
@@ -144,6 +145,8 @@ def test_every_file_is_written(report):
     assert "unreadable JSON" in index and "missing keys: method, test.rollout_mse" in index
     # runs without `stability` and latents.npz: no latent section, stability as before
     assert "Latent space: not written — no run has a latents.npz" in index
+    assert "Qualitative: not written — no run has a qualitative.npz" in index
+    assert not list(out.glob("qualitative*"))
     assert not (out / "latent_space.md").exists() and not (out / "latent_space.png").exists()
     stab = (out / "stability.md").read_text()
     assert "diverged" not in stab and "noise" not in stab and "###" not in stab
@@ -281,6 +284,7 @@ def test_real_demo_runs(tmp_path):
     assert not (out / "ablations.png").exists() and not (out / "ablations.md").exists()
     index = (out / "index.md").read_text()
     assert "2 runs read" in index and "Ablations: not written" in index
+    assert "Qualitative: not written — no run has a qualitative.npz" in index
     main = (out / "main_results.md").read_text()
     assert _cell(main, "Deforming Block", "PEACH") == "1.30e-03 (n=1)"
     assert _cell(main, "Deforming Block", "No Context") == "1.49e-03 (n=1)"
@@ -398,3 +402,199 @@ def test_latent_space_pca_tracks_the_parameter(robust):
     scores, (r1, r2) = pca2(x)
     assert scores[:, 0] == pytest.approx([-3, -1, 1, 3], abs=0.02)
     assert r1 + r2 == pytest.approx(1.0) and r1 > 0.99
+
+
+def test_runs_that_differ_only_in_steps_are_separate_groups(tmp_path):
+    """A 2,000- and a 4,000-step PEACH run are two groups (not two seeds of one); labels name
+    the steps only where they tell groups apart."""
+    root = tmp_path / "runs"
+    _write_run(root / "p2k", "scene_a", "peach", "both", 0, 2e-3, SPEED["peach"], steps=2000)
+    _write_run(root / "p4k", "scene_a", "peach", "both", 0, 1e-3, SPEED["peach"], steps=4000)
+    _write_run(
+        root / "nc", "scene_a", "no_context", "none", 0, 1e-2, SPEED["no_context"], steps=2000
+    )
+    rep = build_report([root], tmp_path / "out")
+    peach = sorted((g for g in rep.groups if g.key.method == "peach"), key=lambda g: g.key.steps)
+    assert [(g.key.steps, g.n) for g in peach] == [(2000, 1), (4000, 1)]
+    assert [g.size_text for g in peach] == [
+        "enc64-sim48x8, 2000 steps",
+        "enc64-sim48x8, 4000 steps",
+    ]
+    nc = next(g for g in rep.groups if g.key.method == "no_context")
+    assert nc.size_text == "enc64-sim48x8" and "steps" not in nc.label()
+    main = (rep.out / "main_results.md").read_text()
+    assert "enc64-sim48x8, 4000 steps" in main and "1.00e-03 (n=1)" in main
+    # the bar shows the steps most methods of the scene share, and no seed is repeated
+    (shown,) = [
+        g for g in rep.sections["main_results"].data["rows"]["scene_a"] if g.key.method == "peach"
+    ]
+    assert shown.key.steps == 2000
+    assert _cell(main, "Scene A", "PEACH") == "2.00e-03 (n=1)"
+    index = (rep.out / "index.md").read_text()
+    assert "3 runs read in 3 groups" in index and "repeated seeds" not in index
+    assert _cell(index, "`" + str(root / "p4k" / "metrics.json") + "`", "steps") == "4000"
+
+
+def _mesh_2d(nx=4, ny=3):
+    """A block grid (free nodes, bottom row clamped) and a scripted collider triangle fan
+    above it: pos [N, 2], cells [F, 3], node_type [N]."""
+    x, y = np.meshgrid(np.linspace(0, 1, nx), np.linspace(0, 0.6, ny))
+    pos = np.stack([x.ravel(), y.ravel()], axis=1)
+    cells = []
+    for j in range(ny - 1):
+        for i in range(nx - 1):
+            a = j * nx + i
+            cells += [[a, a + 1, a + nx], [a + 1, a + nx + 1, a + nx]]
+    node_type = np.where(pos[:, 1] == 0, 1, 0)
+    n0 = len(pos)
+    ang = np.linspace(0, 2 * np.pi, 9)[:-1]
+    ring = np.stack([0.5 + 0.15 * np.cos(ang), 0.85 + 0.15 * np.sin(ang)], axis=1)
+    pos = np.concatenate([pos, [[0.5, 0.85]], ring])
+    cells += [[n0, n0 + 1 + k, n0 + 1 + (k + 1) % 8] for k in range(8)]
+    return pos, np.array(cells), np.concatenate([node_type, np.full(9, 2)])
+
+
+def _mesh_3d(n=4):
+    """A sheet in the xy plane (edge nodes clamped) and a rigid tetrahedron (node_type 3)."""
+    x, y = np.meshgrid(np.linspace(0, 1, n), np.linspace(0, 1, n))
+    pos = np.stack([x.ravel(), y.ravel(), np.zeros(n * n)], axis=1)
+    cells = []
+    for j in range(n - 1):
+        for i in range(n - 1):
+            a = j * n + i
+            cells += [[a, a + 1, a + n], [a + 1, a + n + 1, a + n]]
+    edge = (pos[:, 0] == 0) | (pos[:, 0] == 1) | (pos[:, 1] == 0) | (pos[:, 1] == 1)
+    n0 = len(pos)
+    tet = np.array([[0.4, 0.4, 0.3], [0.6, 0.4, 0.3], [0.5, 0.6, 0.3], [0.5, 0.5, 0.5]])
+    pos = np.concatenate([pos, tet])
+    cells += [[n0 + a, n0 + b, n0 + c] for a, b, c in ((0, 1, 2), (0, 1, 3), (1, 2, 3), (0, 2, 3))]
+    return pos, np.array(cells), np.concatenate([np.where(edge, 1, 0), np.full(4, 3)])
+
+
+def _qualitative(mesh, eps, T=11, task=0, target=8, consumes="points", scale=0.5):
+    """qualitative.npz arrays: the mesh moving, ``pred`` = truth + eps * t on every axis of
+    the predicted nodes, so the MSE at frame t is (eps t / scale)^2."""
+    pos, cells, node_type = mesh
+    D = pos.shape[1]
+    t = np.arange(T)[:, None, None]
+    moving = (node_type != 1)[None, :, None]
+    truth = pos[None] + moving * 0.02 * t * np.sin(pos[None] * 3.0)
+    pred = truth + ((node_type == 0) | (node_type == 3))[None, :, None] * eps * t
+    rng = np.random.default_rng(task)
+    C, K, P = 3, 4, 20
+    return {
+        "truth": truth.astype(np.float32),
+        "pred": pred.astype(np.float32),
+        "cells": cells,
+        "node_type": node_type,
+        "context_pc": rng.uniform(0, 1, (C, K, P, D)).astype(np.float32),
+        "context_pc_type": (np.arange(P) >= 15)
+        .astype(np.int64)[None, None]
+        .repeat(C, 0)
+        .repeat(K, 1),
+        "context_frames": np.arange(0, T, 3)[:K],
+        "task": np.int64(task),
+        "target": np.int64(target),
+        "pos_mean": np.zeros(D),
+        "pos_scale": np.float64(scale),
+        "consumes": np.array(consumes),
+    }
+
+
+@pytest.fixture(scope="module")
+def qual(tmp_path_factory):
+    """scene_a (2D): PEACH (2 seeds), No Context (reads no cloud), Oracle (no file), MaNGO
+    (another test trajectory); scene_b (3D): PEACH and No Context with a broken file."""
+    root = tmp_path_factory.mktemp("qual")
+    m2, m3 = _mesh_2d(), _mesh_3d()
+    runs = [
+        ("scene_a", "peach", "both", 0, _qualitative(m2, 0.01)),
+        ("scene_a", "peach", "both", 1, _qualitative(m2, 0.5)),  # not drawn: seed 0 is
+        ("scene_a", "no_context", "none", 0, _qualitative(m2, 0.03, consumes="none")),
+        ("scene_a", "oracle", "none", 0, None),
+        ("scene_a", "mango", "param", 0, _qualitative(m2, 0.02, task=1, consumes="mesh")),
+        ("scene_b", "peach", "both", 0, _qualitative(m3, 0.01)),
+        ("scene_b", "no_context", "none", 0, b"not npz"),
+    ]
+    for scene, method, aux, seed, z in runs:
+        d = root / f"{scene}_{method}_seed{seed}"
+        _write_run(d, scene, method, aux, seed, 1e-3, SPEED.get(method, (1.0, 10.0)))
+        if isinstance(z, dict):
+            np.savez(d / "qualitative.npz", **z)
+        elif z is not None:
+            (d / "qualitative.npz").write_bytes(z)
+    out = tmp_path_factory.mktemp("qual_report")
+    (out / "qualitative_old_scene.png").write_bytes(b"stale")  # an earlier report's
+    return build_report([root], out)
+
+
+def test_qualitative_panel_per_scene(qual):
+    out = qual.out
+    sec = qual.sections["qualitative"]
+    assert sec.written
+    names = sorted(p.name for p in sec.files)
+    # two scenes: one figure each, named after the scene
+    assert names == ["qualitative.md", "qualitative_scene_a.png", "qualitative_scene_b.png"]
+    for n in names[1:]:
+        data = (out / n).read_bytes()
+        assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    assert not (out / "qualitative_old_scene.png").exists()
+    index = (out / "index.md").read_text()
+    assert "[qualitative_scene_a](qualitative_scene_a.png)" in index and "(qualitative.md)" in index
+    md = (out / "qualitative.md").read_text()
+    scene_a, scene_b = md.split("## Scene B")
+    # scene_a: PEACH's first seed and No Context drawn; MaNGO wrote another trajectory
+    assert _cell(scene_a, "PEACH", "seed") == "0" and "scene_a_peach_seed0" in scene_a
+    assert _cell(scene_a, "No Context", "encoder reads") == "none"
+    assert "MaNGO" not in _table_rows(scene_a) and "Oracle" not in _table_rows(scene_a)
+    assert "Frames drawn: 0, 2, 4, 6, 8, 10." in scene_a
+    # pred = truth + eps t on the predicted nodes, scale 0.5: MSE(t) = (eps t / 0.5)^2
+    assert _cell(scene_a, "PEACH", "MSE t=10") == f"{(0.01 * 10 / 0.5) ** 2:.2e}"
+    assert _cell(scene_a, "No Context", "MSE t=4") == f"{(0.03 * 4 / 0.5) ** 2:.2e}"
+    assert _cell(scene_a, "PEACH", "MSE t=0") == "0.00e+00"
+    assert (
+        "D = 3" in scene_b and _cell(scene_b, "PEACH", "MSE t=2") == f"{(0.01 * 2 / 0.5) ** 2:.2e}"
+    )
+    notes = md.split("## Not drawn")[1]
+    assert "scene_a_mango_seed0/qualitative.npz" in notes and "another test trajectory" in notes
+    assert "scene_b_no_context_seed0/qualitative.npz" in notes and "not an .npz archive" in notes
+    assert "scene_a: oracle — no run has a qualitative.npz" in notes
+    assert "left out of qualitative" in index
+    # the same method colours as every other plot; scenes never mixed in one figure
+    for name, s in qual.sections.items():
+        for m, cols in s.colors.items():
+            assert cols == {method_color(m)}, (name, m, cols)
+    assert set(sec.colors) == {"peach", "no_context"}
+    for p in sec.data["panels"]:
+        assert {e["group"].key.scene for e in p["entries"]} == {p["scene"]}
+
+
+def _table_rows(md: str) -> str:
+    return "\n".join(ln.split("|")[1] for ln in md.splitlines() if ln.startswith("| "))
+
+
+def test_qualitative_one_scene_file_name_and_loader(qual, tmp_path):
+    root = tmp_path / "one"
+    _write_run(root / "p", "scene_a", "peach", "both", 0, 1e-3, SPEED["peach"])
+    np.savez(root / "p" / "qualitative.npz", **_qualitative(_mesh_2d(), 0.01))
+    rep = build_report([root], tmp_path / "out")
+    assert [p.name for p in rep.sections["qualitative"].files] == [
+        "qualitative.md",
+        "qualitative.png",
+    ]
+    assert "([plot](qualitative.png))" in (rep.out / "index.md").read_text()
+    assert frame_indices(11) == [0, 2, 4, 6, 8, 10] and frame_indices(12) == [0, 2, 4, 7, 9, 11]
+    assert frame_indices(3) == [0, 1, 2]
+    z = _qualitative(_mesh_2d(), 0.01)
+    np.savez(tmp_path / "bad.npz", **{**z, "pred": z["pred"][:, :3]})
+    assert "pred has shape" in load_qualitative(tmp_path / "bad.npz")
+    np.savez(tmp_path / "obj.npz", **{**z, "task": np.array([None], dtype=object)})
+    assert "Python objects" in load_qualitative(tmp_path / "obj.npz")
+    # a later report with no qualitative.npz removes the figure and says why
+    (root / "p" / "qualitative.npz").unlink()
+    rep = build_report([root], tmp_path / "out")
+    assert not (tmp_path / "out" / "qualitative.png").exists()
+    assert (
+        "Qualitative: not written — no run has a qualitative.npz"
+        in (tmp_path / "out" / "index.md").read_text()
+    )

@@ -16,9 +16,10 @@ def _parser() -> argparse.ArgumentParser:
         prog=PROG,
         description=(
             "Tables (Markdown) and plots (PNG) from training runs: main results, context size, "
-            "ablations, speed vs. accuracy, rollout stability (per step, test-time noise and dropout, divergence), latent space (PCA); index.md links them all. "
-            "Runs are grouped by scene, method, aux, augmentation and model size; seeds are "
-            "the replicates (mean ± std)."
+            "ablations, speed vs. accuracy, rollout stability (per step, test-time noise and "
+            "dropout, divergence), latent space (PCA), qualitative meshes (predicted vs. ground "
+            "truth); index.md links them all. Runs are grouped by scene, method, aux, "
+            "augmentation, model size and training steps; seeds are the replicates (mean ± std)."
         ),
         epilog=(
             "Each RUN_DIR may be a run directory, a folder searched recursively for files named "

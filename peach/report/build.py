@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +18,7 @@ from peach.report.groups import (
     speed_groups,
 )
 from peach.report.latents import load_latents, project
+from peach.report.qualitative import frame_indices, frame_mse, load_qualitative, rollout_mse
 from peach.report.style import augment_label, sort_aux, sort_methods
 
 SECTIONS: dict[str, tuple[str, str]] = {
@@ -40,8 +42,23 @@ SECTIONS: dict[str, tuple[str, str]] = {
         "PCA of the task latents coloured by each physical parameter; correlation of PC1 "
         "with the parameters",
     ),
+    "qualitative": (
+        "Qualitative",
+        "predicted against ground-truth meshes of one test trajectory at six frames, and the "
+        "context point cloud, per method",
+    ),
 }
 OUTPUT_FILES = [f"{name}.{ext}" for name in SECTIONS for ext in ("md", "png")] + ["index.md"]
+# one qualitative figure per scene when the report has several: qualitative_<scene>.png
+QUALITATIVE_GLOB = "qualitative_*.png"
+
+
+def qualitative_file(scene: str, n_scenes: int) -> str:
+    """``qualitative.png`` for a report of one scene, else ``qualitative_<scene>.png`` (the
+    scene name with every run of other characters than letters and digits as ``_``)."""
+    if n_scenes == 1:
+        return "qualitative.png"
+    return f"qualitative_{re.sub(r'[^A-Za-z0-9]+', '_', scene).strip('_')}.png"
 
 
 @dataclass
@@ -261,9 +278,13 @@ def build_report(
         )
     sections[sec.name] = sec
 
+    # 7. qualitative: per scene, the first seed with a qualitative.npz per method
+    sections["qualitative"] = _qualitative_section(out, scenes, rows, groups, warnings)
+
     # outputs of an earlier report in the same folder that this one did not write
     written = {p.name for sec in sections.values() for p in sec.files} | {"index.md"}
-    for name in OUTPUT_FILES:
+    names = OUTPUT_FILES + sorted(p.name for p in out.glob(QUALITATIVE_GLOB))
+    for name in names:
         stale = out / name
         if name not in written and stale.is_file():
             stale.unlink()
@@ -274,19 +295,92 @@ def build_report(
     return Report(out, coll, groups, sections, files, warnings)
 
 
+def _qualitative_section(out: Path, scenes, rows, groups, warnings: list[str]) -> Section:
+    """One figure per scene: ground truth and every method's rollout of one test trajectory.
+
+    Per (scene, method) the group of the main results, else another group of the method,
+    that has a ``qualitative.npz`` (its first seed). The first usable file gives the ground
+    truth; a run that wrote another trajectory (another dataset) is listed, not drawn.
+    """
+    panels, not_used, absent = [], [], {}
+    for s in scenes:
+        entries = []
+        for home in rows[s]:
+            others = [g for g in groups if g.key.scene == s and g.key.method == home.key.method]
+            g = next((g for g in [home, *others] if g.qualitative_run() is not None), None)
+            if g is None:
+                absent.setdefault(s, []).append(home.key.method)
+                continue
+            run = g.qualitative_run()
+            q = load_qualitative(run.qualitative_path)
+            where = f"`{_shown(run.qualitative_path)}` ({s}/{g.key.method})"
+            if isinstance(q, str):
+                not_used.append(f"{where}: {q}")
+                warnings.append(f"qualitative file {where}: {q}; left out of qualitative")
+                continue
+            if entries and not entries[0]["q"].same_trajectory(q):
+                q0 = entries[0]["q"]
+                msg = (
+                    f"{where}: holds another test trajectory (task {q.task}, target {q.target}, "
+                    f"shape {q.truth.shape}) than the one drawn (task {q0.task}, target "
+                    f"{q0.target}, shape {q0.truth.shape}); trained on another dataset?"
+                )
+                not_used.append(msg)
+                warnings.append(f"qualitative file {msg}; left out of qualitative")
+                continue
+            entries.append(
+                {"group": g, "run": run, "run_shown": _shown(run.qualitative_path), "q": q}
+            )
+        if entries:
+            frames = frame_indices(entries[0]["q"].n_frames)
+            for e in entries:
+                e["mse"] = frame_mse(e["q"], frames)
+                e["rollout"] = rollout_mse(e["q"])
+            panels.append({"scene": s, "entries": entries, "frames": frames})
+    if not panels:
+        reason = (
+            "no qualitative.npz could be used (see Notes)"
+            if not_used
+            else "no run has a qualitative.npz (runs trained before peach-train wrote it)"
+        )
+        return Section("qualitative", False, reason)
+    sec = Section("qualitative", True, data={"panels": panels})
+    for p in panels:
+        p["file"] = qualitative_file(p["scene"], len(panels))
+        for m, cols in plots.qualitative(
+            out / p["file"], p["scene"], p["entries"], p["frames"]
+        ).items():
+            sec.colors.setdefault(m, set()).update(cols)
+        sec.files.append(out / p["file"])
+    drawn = {p["scene"] for p in panels}
+    not_used += [
+        f"{s}: {', '.join(ms)} — no run has a qualitative.npz"
+        for s, ms in absent.items()
+        if s in drawn
+    ]
+    (out / "qualitative.md").write_text(tables.qualitative(panels, not_used))
+    sec.files.insert(0, out / "qualitative.md")
+    return sec
+
+
 def _index(coll: Collection, groups: list[Group], sections: dict[str, Section], warnings) -> str:
     n_files = len(coll.runs) + len(coll.skipped)
     out = [
         "# peach report\n",
         f"{len(coll.runs)} runs read in {len(groups)} groups (scene, method, aux, augment, "
-        f"model size; seeds are the replicates) from {n_files} metrics files; "
+        f"model size, training steps; seeds are the replicates) from {n_files} metrics files; "
         f"{len(coll.skipped)} skipped.\n",
         "## Outputs\n",
     ]
     for name, sec in sections.items():
         title, what = SECTIONS[name]
         if sec.written:
-            out.append(f"- [{title}]({name}.md) ([plot]({name}.png)): {what}.")
+            pngs = [p.name for p in sec.files if p.suffix == ".png"]
+            plots_ = ", ".join(
+                f"[plot]({f})" if len(pngs) == 1 else f"[{f.removesuffix('.png')}]({f})"
+                for f in pngs
+            )
+            out.append(f"- [{title}]({name}.md) ({plots_}): {what}.")
         else:
             out.append(f"- {title}: not written — {sec.reason}.")
     out.append("\n## Inputs\n")
@@ -300,6 +394,7 @@ def _index(coll: Collection, groups: list[Group], sections: dict[str, Section], 
             r.aux,
             augment_label(r.augment),
             r.size,
+            "?" if r.steps is None else str(r.steps),
             "?" if r.seed is None else str(r.seed),
             r.experiment or "—",
         ]
@@ -314,6 +409,7 @@ def _index(coll: Collection, groups: list[Group], sections: dict[str, Section], 
                 "aux",
                 "augment",
                 "model size",
+                "steps",
                 "seed",
                 "experiment",
             ],

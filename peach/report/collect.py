@@ -24,6 +24,7 @@ from peach.errors import PeachError
 
 METRICS_SUFFIX = "metrics.json"
 LATENTS_SUFFIX = "latents.npz"
+QUALITATIVE_SUFFIX = "qualitative.npz"
 
 
 class ReportInputError(PeachError):
@@ -32,13 +33,18 @@ class ReportInputError(PeachError):
 
 @dataclass(frozen=True)
 class GroupKey:
-    """What makes runs replicates of each other: everything but the seed."""
+    """What makes runs replicates of each other: everything but the seed.
+
+    ``steps`` is the number of optimiser steps trained (``metrics.json["train"]["steps"]``;
+    None when absent), so a 2,000-step and a 4,000-step run are never averaged as seeds.
+    """
 
     scene: str
     method: str
     aux: str
     augment: bool | None
     size: str
+    steps: int | None = None
 
     def sort_key(self) -> tuple:
         return (
@@ -47,6 +53,8 @@ class GroupKey:
             self.aux,
             {True: 0, None: 1, False: 2}[self.augment],
             self.size,
+            self.steps is None,
+            self.steps or 0,
         )
 
 
@@ -83,6 +91,8 @@ class Run:
     config_path: Path | None = None
     stability: Stability | None = None
     latents_path: Path | None = None
+    steps: int | None = None  # optimiser steps trained
+    qualitative_path: Path | None = None
 
     @property
     def run_dir(self) -> Path:
@@ -90,7 +100,7 @@ class Run:
 
     @property
     def key(self) -> GroupKey:
-        return GroupKey(self.scene, self.method, self.aux, self.augment, self.size)
+        return GroupKey(self.scene, self.method, self.aux, self.augment, self.size, self.steps)
 
     @property
     def inference_ms(self) -> float | None:
@@ -162,12 +172,23 @@ def config_path_for(metrics_path: Path) -> Path | None:
     return next((c for c in candidates if c.is_file()), None)
 
 
+def _sibling(metrics_path: Path, suffix: str) -> Path | None:
+    """``<prefix><suffix>`` next to ``<prefix>metrics.json``, if there is one."""
+    d, name = metrics_path.parent, metrics_path.name
+    f = d / f"{name[: -len(METRICS_SUFFIX)]}{suffix}"
+    return f if f.is_file() else None
+
+
 def latents_path_for(metrics_path: Path) -> Path | None:
     """``latents.npz`` next to ``metrics.json`` (``<prefix>latents.npz`` next to
     ``<prefix>metrics.json``), if there is one."""
-    d, name = metrics_path.parent, metrics_path.name
-    f = d / f"{name[: -len(METRICS_SUFFIX)]}{LATENTS_SUFFIX}"
-    return f if f.is_file() else None
+    return _sibling(metrics_path, LATENTS_SUFFIX)
+
+
+def qualitative_path_for(metrics_path: Path) -> Path | None:
+    """``qualitative.npz`` next to ``metrics.json`` (``<prefix>qualitative.npz`` next to
+    ``<prefix>metrics.json``), if there is one."""
+    return _sibling(metrics_path, QUALITATIVE_SUFFIX)
 
 
 def _get(d, *keys):
@@ -326,6 +347,7 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
     aux = m.get("aux") or _get(cfg, "aux", "name") or "n/a"
     seed = m.get("seed", _get(cfg, "seed"))
     n_params = _number(_get(m, "n_params", "total"))
+    steps = _get(m, "train", "steps")
     return Run(
         metrics_path=Path(path),
         scene=scene_key,
@@ -345,4 +367,6 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
         config_path=cfg_path,
         stability=_stability(m.get("stability"), Path(path), warnings),
         latents_path=latents_path_for(Path(path)),
+        steps=steps if isinstance(steps, int) and not isinstance(steps, bool) else None,
+        qualitative_path=qualitative_path_for(Path(path)),
     )

@@ -45,6 +45,9 @@ def mean_std(values) -> Stat:
 class Group:
     key: GroupKey
     runs: list[Run] = field(default_factory=list)
+    # set by group_runs: another group of the same scene, method, aux, augmentation and size
+    # was trained for another number of steps, so labels name the steps
+    show_steps: bool = False
 
     @property
     def n(self) -> int:
@@ -131,36 +134,67 @@ class Group:
         stats = [mean_std(c[x] for c in curves if math.isfinite(c[x])) for x in levels]
         return levels, stats
 
-    def latents_run(self) -> Run | None:
-        """The first seed's run (lowest seed, unknown seeds last) that has a latents file."""
-        rs = [r for r in self.runs if r.latents_path is not None]
+    def _first_run_with(self, attr: str) -> Run | None:
+        rs = [r for r in self.runs if getattr(r, attr) is not None]
         rs.sort(key=lambda r: (r.seed is None, r.seed or 0, str(r.metrics_path)))
         return rs[0] if rs else None
+
+    def latents_run(self) -> Run | None:
+        """The first seed's run (lowest seed, unknown seeds last) that has a latents file."""
+        return self._first_run_with("latents_path")
+
+    def qualitative_run(self) -> Run | None:
+        """The first seed's run (lowest seed, unknown seeds last) with a qualitative.npz."""
+        return self._first_run_with("qualitative_path")
+
+    @property
+    def size_text(self) -> str:
+        """The model size label, plus the training steps where they tell groups apart
+        (``enc64-sim48x8, 4000 steps``)."""
+        if not self.show_steps:
+            return self.key.size
+        steps = "?" if self.key.steps is None else str(self.key.steps)
+        return f"{self.key.size}, {steps} steps"
 
     def label(self) -> str:
         from peach.report.style import augment_label
 
-        return f"aux={self.key.aux}, aug={augment_label(self.key.augment)}, {self.key.size}"
+        return f"aux={self.key.aux}, aug={augment_label(self.key.augment)}, {self.size_text}"
 
 
 def group_runs(runs) -> list[Group]:
+    """Runs grouped by :class:`GroupKey` (sorted); groups that differ from another only in
+    the training steps get ``show_steps``."""
     by: dict[GroupKey, Group] = {}
     for r in runs:
         by.setdefault(r.key, Group(r.key)).runs.append(r)
+    steps: dict[tuple, set] = defaultdict(set)
+    for k in by:
+        steps[_but_steps(k)].add(k.steps)
+    for k, g in by.items():
+        g.show_steps = len(steps[_but_steps(k)]) > 1
     return sorted(by.values(), key=lambda g: g.key.sort_key())
 
 
-def preference(g: Group, size_votes: dict | None = None) -> tuple:
+def _but_steps(k: GroupKey) -> tuple:
+    return (k.scene, k.method, k.aux, k.augment, k.size)
+
+
+def preference(g: Group, size_votes: dict | None = None, steps_votes: dict | None = None) -> tuple:
     """Sort key of a method's groups, best first: the method's default aux setting,
     augmentation on, the model size most other methods of the scene share (so bars compare
-    models of one size), most seeds, then by name."""
+    models of one size), then the training steps most methods share, most seeds, the longer
+    training, then by name."""
     default = DEFAULT_AUX.get(g.key.method)
     votes = (size_votes or {}).get((g.key.scene, g.key.size), 0)
+    s_votes = (steps_votes or {}).get((g.key.scene, g.key.steps), 0)
     return (
         default is not None and g.key.aux != default,
         {True: 0, None: 1, False: 2}[g.key.augment],
         -votes,
+        -s_votes,
         -g.n,
+        -(g.key.steps or 0),
         g.key.size,
         g.key.aux,
     )
@@ -170,13 +204,16 @@ def primary_groups(groups) -> dict[tuple[str, str], Group]:
     """The group shown for each (scene, method): see :func:`preference`."""
     groups = list(groups)
     methods_by_size: dict[tuple[str, str], set[str]] = defaultdict(set)
+    methods_by_steps: dict[tuple[str, int | None], set[str]] = defaultdict(set)
     for g in groups:
         methods_by_size[(g.key.scene, g.key.size)].add(g.key.method)
+        methods_by_steps[(g.key.scene, g.key.steps)].add(g.key.method)
     votes = {k: len(v) for k, v in methods_by_size.items()}
+    s_votes = {k: len(v) for k, v in methods_by_steps.items()}
     best: dict[tuple[str, str], Group] = {}
     for g in groups:
         k = (g.key.scene, g.key.method)
-        if k not in best or preference(g, votes) < preference(best[k], votes):
+        if k not in best or preference(g, votes, s_votes) < preference(best[k], votes, s_votes):
             best[k] = g
     return best
 
@@ -194,12 +231,13 @@ def speed_groups(groups) -> dict[tuple[str, str, str], Group]:
 
 
 def ablation_set(groups, primary: Group | None, vary: str) -> list[Group]:
-    """Groups of one scene and method that differ only in ``vary`` ("aux" or "augment").
+    """Groups of one scene and method that differ only in ``vary`` ("aux" or "augment");
+    model size and training steps are held fixed.
 
     Of the candidate sets (one per value of the other fields) the one with the most variants
     wins, ties going to the set that holds ``primary``. Fewer than two variants: ``[]``.
     """
-    fixed = ("augment", "size") if vary == "aux" else ("aux", "size")
+    fixed = ("augment", "size", "steps") if vary == "aux" else ("aux", "size", "steps")
     sets: dict[tuple, list[Group]] = defaultdict(list)
     for g in groups:
         if vary == "augment" and g.key.augment is None:

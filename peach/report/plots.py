@@ -21,8 +21,12 @@ from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from peach.report.groups import Group
 from peach.report.style import (
+    BODY_COLOR,
+    OBJECT_POINT_COLOR,
     PARAM_CMAP,
     REFERENCE_COLOR,
+    TRUTH_COLOR,
+    TRUTH_UNDERLAY_COLOR,
     augment_label,
     method_color,
     method_label,
@@ -226,12 +230,10 @@ def ablations(path: Path, panels: list[dict]) -> Colors:
         k0 = groups[0].key
         if p["vary"] == "aux":
             ticks = [f"aux={g.key.aux}" for g in groups]
-            what = (
-                f"aux loss\n({method_label(k0.method)}, aug={augment_label(k0.augment)}, {k0.size})"
-            )
+            what = f"aux loss\n({method_label(k0.method)}, aug={augment_label(k0.augment)}, {groups[0].size_text})"
         else:
             ticks = [f"aug {augment_label(g.key.augment)}" for g in groups]
-            what = f"augmentation\n({method_label(k0.method)}, aux={k0.aux}, {k0.size})"
+            what = f"augmentation\n({method_label(k0.method)}, aux={k0.aux}, {groups[0].size_text})"
         ax.set_xticks(range(len(groups)))
         ax.set_xticklabels(ticks, fontsize=8)
         _log_axis(ax, extent, snap=True)
@@ -253,7 +255,7 @@ def speed_accuracy(path: Path, panels: list[dict], all_sizes: list[str]) -> Colo
     methods, sizes = set(), set()
     for ax, p in zip(axes, panels, strict=True):
         xs_all, ys_all = [], []
-        n_sizes = len({pt["group"].key.size for pt in p["points"]})
+        n_sizes = len({pt["group"].size_text for pt in p["points"]})
         for pt in p["points"]:
             g, x, y = pt["group"], pt["x"], pt["y"]
             if not (_positive(x.mean) and _positive(y.mean)):
@@ -283,7 +285,7 @@ def speed_accuracy(path: Path, panels: list[dict], all_sizes: list[str]) -> Colo
             _record(colors, g.key.method, sc.get_facecolor()[0])
             if n_sizes > 1:
                 ax.annotate(
-                    g.key.size,
+                    g.size_text,
                     (x.mean, y.mean),
                     textcoords="offset points",
                     xytext=(5, 4),
@@ -486,4 +488,167 @@ def latent_space(path: Path, entries: list[dict]) -> Colors:
             )
             ax.grid(alpha=0.3)
     _save(fig, path, _method_handles(methods))
+    return dict(colors)
+
+
+def _mesh_parts(cells: np.ndarray, node_type: np.ndarray):
+    """Object cells [Fo, 3], body cells [Fb, 3] (every vertex of node_type 2 or 3) and the
+    [N] bool mask of body nodes."""
+    body = (node_type == 2) | (node_type == 3)
+    in_body = body[cells].all(axis=1) if cells.size else np.zeros(0, dtype=bool)
+    return cells[~in_body], cells[in_body], body
+
+
+def _limits(points: np.ndarray, pad: float = 0.08) -> np.ndarray:
+    """[2, D] lower/upper corner of ``points`` [..., D], padded by ``pad`` of the extent."""
+    p = points.reshape(-1, points.shape[-1])
+    lo, hi = p.min(axis=0), p.max(axis=0)
+    span = np.maximum(hi - lo, 1e-9)
+    ext = max(span.max(), 1e-9)
+    return np.stack([lo - pad * ext, hi + pad * ext])
+
+
+def _frame_axes(ax, lim: np.ndarray, dim: int) -> None:
+    ax.set_xlim(lim[0, 0], lim[1, 0])
+    ax.set_ylim(lim[0, 1], lim[1, 1])
+    ax.set_xticks([])
+    ax.set_yticks([])
+    if dim == 3:
+        ax.set_zlim(lim[0, 2], lim[1, 2])
+        ax.set_zticks([])
+        ax.set_box_aspect(tuple(np.maximum(lim[1] - lim[0], 1e-9)))
+        ax.view_init(elev=22, azim=-60)
+    else:
+        ax.set_aspect("equal")
+
+
+def _draw_mesh(ax, pos, parts, color, dim: int, under=None):
+    """One frame's mesh ``pos`` [N, D]: object cells in ``color``, colliders and rigid
+    bodies in the body colour; returns the colour the object was drawn in, read back."""
+    obj, body_cells, body = parts
+    if dim == 2:
+        if under is not None and len(obj):
+            ax.triplot(under[:, 0], under[:, 1], obj, color=TRUTH_UNDERLAY_COLOR, lw=0.6)
+        if len(obj):
+            drawn = ax.triplot(pos[:, 0], pos[:, 1], obj, color=color, lw=0.5)[0].get_color()
+        else:
+            drawn = ax.scatter(pos[~body, 0], pos[~body, 1], s=2, color=color).get_facecolor()[0]
+        if len(body_cells):
+            ax.triplot(pos[:, 0], pos[:, 1], body_cells, color=BODY_COLOR, lw=0.5)
+        if body.any():
+            ax.scatter(pos[body, 0], pos[body, 1], s=2, color=BODY_COLOR, zorder=3)
+        return drawn
+    # flat colour (no shading) so that the faces keep the method's colour; thin dark edges
+    # show the surface's shape
+    surf = {"shade": False, "linewidth": 0.1, "edgecolor": "#00000033"}
+    if len(obj):
+        x, y, z = pos[:, 0], pos[:, 1], pos[:, 2]
+        art = ax.plot_trisurf(x, y, z, triangles=obj, color=color, alpha=0.9, **surf)
+    else:
+        art = ax.scatter(pos[~body, 0], pos[~body, 1], pos[~body, 2], s=2, color=color)
+    if len(body_cells):
+        ax.plot_trisurf(
+            pos[:, 0],
+            pos[:, 1],
+            pos[:, 2],
+            triangles=body_cells,
+            color=BODY_COLOR,
+            alpha=0.5,
+            **surf,
+        )
+    elif body.any():
+        ax.scatter(pos[body, 0], pos[body, 1], pos[body, 2], s=2, color=BODY_COLOR)
+    return art.get_facecolor()[0]
+
+
+def _draw_cloud(ax, pc: np.ndarray, pc_type: np.ndarray, alpha: float = 1.0) -> None:
+    """A point cloud [P, D]: object points grey, collider points in the body colour."""
+    for t, c in ((0, OBJECT_POINT_COLOR), (1, BODY_COLOR)):
+        p = pc[pc_type == t]
+        if len(p):
+            ax.scatter(*(p[:, k] for k in range(p.shape[1])), s=3, color=c, alpha=alpha, lw=0)
+
+
+def qualitative(path: Path, scene: str, entries: list[dict], frames: list[int]) -> Colors:
+    """Ground truth (top row) and each method's predicted mesh (a row per entry) at
+    ``frames``; the first column holds the context point cloud each method was given (the
+    first context trajectory at its first observed frame), faded where the method's encoder
+    does not read point clouds. 2D scenes: ``triplot`` of the cells (the ground truth faintly
+    underneath); 3D scenes: ``plot_trisurf`` with z up. Colliders and rigid bodies (node_type
+    2, 3) and collider points are cyan. Each panel gives its frame's MSE.
+
+    ``entries``: ``{"group", "run", "q": Qualitative, "mse": [len(frames)]}``; the ground
+    truth is ``entries[0]["q"]`` (the caller keeps only entries of that trajectory).
+    """
+    colors: Colors = defaultdict(set)
+    truth_q = entries[0]["q"]
+    dim = truth_q.dim
+    parts = _mesh_parts(truth_q.cells, truth_q.node_type)
+    lim = _limits(np.concatenate([truth_q.truth.reshape(-1, dim), truth_q.context_pc[0, 0]]))
+    n_rows, n_cols = 1 + len(entries), 1 + len(frames)
+    fig = Figure(figsize=(2.1 * n_cols, 2.1 * n_rows + 0.8), dpi=DPI)
+    FigureCanvasAgg(fig)
+    kw = {"projection": "3d"} if dim == 3 else {}
+
+    def panel(i: int, j: int, flat: bool = False):
+        return fig.add_subplot(n_rows, n_cols, i * n_cols + j + 1, **({} if flat else kw))
+
+    ax = panel(0, 0, flat=True)  # a caption, not a plot
+    ax.axis("off")
+    ax.text(
+        0.5,
+        0.5,
+        f"ground truth\n{scene_label(scene)}\ntest task {truth_q.task}, "
+        f"trajectory {truth_q.target}\nC = {truth_q.n_context} context traj.",
+        ha="center",
+        va="center",
+        fontsize=8,
+        transform=ax.transAxes,
+    )
+    for j, t in enumerate(frames):
+        ax = panel(0, j + 1)
+        _draw_mesh(ax, truth_q.truth[t], parts, TRUTH_COLOR, dim)
+        _frame_axes(ax, lim, dim)
+        ax.set_title(f"frame {t}", fontsize=9)
+    methods = set()
+    for i, e in enumerate(entries, start=1):
+        g, q = e["group"], e["q"]
+        m = g.key.method
+        c = method_color(m)
+        methods.add(m)
+        ax = panel(i, 0)
+        reads = q.consumes in (None, "points")
+        _draw_cloud(ax, q.context_pc[0, 0], q.context_pc_type[0, 0], 1.0 if reads else 0.25)
+        _frame_axes(ax, lim, dim)
+        seed = "?" if e["run"].seed is None else e["run"].seed
+        sub = (
+            f"context, frame {int(q.context_frames[0])}"
+            if reads and len(q.context_frames)
+            else f"cloud not read ({q.consumes})"
+            if not reads
+            else "context cloud"
+        )
+        ax.set_title(f"{method_label(m)} (seed {seed})\n{sub}", fontsize=8, color=c)
+        for j, t in enumerate(frames):
+            ax = panel(i, j + 1)
+            pos = q.pred[t]
+            if np.isfinite(pos).all():
+                under = truth_q.truth[t] if dim == 2 else None
+                _record(colors, m, _draw_mesh(ax, pos, parts, c, dim, under=under))
+            else:
+                ax.text(0.5, 0.5, "non-finite", ha="center", transform=ax.transAxes, fontsize=8)
+            _frame_axes(ax, lim, dim)
+            mse = e["mse"][j]
+            text = "MSE —" if not math.isfinite(mse) else f"MSE {mse:.1e}"
+            if dim == 3:
+                ax.text2D(0.02, 0.02, text, transform=ax.transAxes, fontsize=6)
+            else:
+                ax.text(0.02, 0.02, text, transform=ax.transAxes, fontsize=6)
+    handles = [Patch(color=TRUTH_COLOR, label="ground truth")]
+    handles += _method_handles(methods)
+    handles += [
+        Patch(color=BODY_COLOR, label="collider / rigid body (node_type 2, 3), collider points"),
+        Line2D([], [], marker="o", ls="", color=OBJECT_POINT_COLOR, label="object points"),
+    ]
+    _save(fig, path, handles)
     return dict(colors)

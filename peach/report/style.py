@@ -59,6 +59,14 @@ SIZE_MARKERS: tuple[str, ...] = ("o", "s", "^", "D", "v", "P", "X", "*", "<", ">
 
 REFERENCE_COLOR = "#000000"  # FEM line and other references
 
+# Qualitative panel: the ground-truth mesh (a reference), scripted colliders and rigid bodies
+# (node_type 2 and 3) and the collider points of a context cloud, the object's points, and the
+# ground truth drawn faintly under a 2D prediction. None of them is a method colour.
+TRUTH_COLOR = REFERENCE_COLOR
+BODY_COLOR = "#17becf"  # cyan
+OBJECT_POINT_COLOR = "#666666"
+TRUTH_UNDERLAY_COLOR = "#d0d0d0"
+
 # Colour map of a physical parameter in the latent-space scatter (points are edged in the
 # method's colour, so the method is still recognisable there).
 PARAM_CMAP = "viridis"

@@ -39,7 +39,7 @@ def _seeds(g: Group) -> str:
 
 def _variant_row(g: Group) -> list[str]:
     k = g.key
-    return [method_label(k.method), k.aux, augment_label(k.augment), k.size]
+    return [method_label(k.method), k.aux, augment_label(k.augment), g.size_text]
 
 
 def main_results(scenes: list[str], rows: dict[str, list[Group]], groups: list[Group]) -> str:
@@ -105,7 +105,7 @@ def context_size(scenes: list[str], rows: dict[str, list[Group]]) -> str:
             md_table(
                 ["method", "variant"] + [f"C={c}" for c in cs],
                 [
-                    [method_label(g.key.method), f"aux={g.key.aux}, {g.key.size}"]
+                    [method_label(g.key.method), f"aux={g.key.aux}, {g.size_text}"]
                     + [_stat(g.mse(c)) if c in g.contexts else "—" for c in cs]
                     for g in rows[s]
                 ],
@@ -124,9 +124,11 @@ def ablations(panels: list[dict]) -> str:
     for p in panels:
         g0 = p["groups"][0]
         if p["vary"] == "aux":
-            title = f"aux loss — {method_label(g0.key.method)}, augment {augment_label(g0.key.augment)}, {g0.key.size}"
+            title = f"aux loss — {method_label(g0.key.method)}, augment {augment_label(g0.key.augment)}, {g0.size_text}"
         else:
-            title = f"augmentation — {method_label(g0.key.method)}, aux={g0.key.aux}, {g0.key.size}"
+            title = (
+                f"augmentation — {method_label(g0.key.method)}, aux={g0.key.aux}, {g0.size_text}"
+            )
         out.append(f"## {scene_label(p['scene'])}: {title}\n")
         best = min((g.mse().mean for g in p["groups"] if math.isfinite(g.mse().mean)), default=None)
         rows = []
@@ -173,7 +175,7 @@ def speed_accuracy(panels: list[dict]) -> str:
             enc_c = sorted({max(r.encode_ms) for r in g.runs if r.encode_ms})
             row = [
                 method_label(g.key.method),
-                g.key.size,
+                g.size_text,
                 g.key.aux,
                 "—" if g.n_params() is None else f"{g.n_params():,}",
                 "/".join(map(str, enc_c)),
@@ -261,7 +263,7 @@ def stability(scenes: list[str], rows: dict[str, list[Group]]) -> str:
                     fmt_value(float(mean[-1])),
                     _growth(g.growth()),
                 ]
-            row = [method_label(g.key.method), f"aux={g.key.aux}, {g.key.size}"] + row
+            row = [method_label(g.key.method), f"aux={g.key.aux}, {g.size_text}"] + row
             if show_div:
                 d = g.diverged()
                 row.append(fmt_ratio(d.mean, d.std, d.n))
@@ -290,7 +292,7 @@ def stability(scenes: list[str], rows: dict[str, list[Group]]) -> str:
                 md_table(
                     ["method", "variant"] + [prefix + fmt_level(x) for x in levels],
                     [
-                        [method_label(g.key.method), f"aux={g.key.aux}, {g.key.size}"]
+                        [method_label(g.key.method), f"aux={g.key.aux}, {g.size_text}"]
                         + [_stat(dict(zip(xs, st, strict=True)).get(x, _NONE)) for x in levels]
                         for g, (xs, st) in curves
                     ],
@@ -330,7 +332,7 @@ def latent_space(entries: list[dict], skipped: list[str]) -> str:
             rows.append(
                 [
                     method_label(g.key.method),
-                    f"aux={g.key.aux}, {g.key.size}",
+                    f"aux={g.key.aux}, {g.size_text}",
                     "?" if e["run"].seed is None else str(e["run"].seed),
                     f"`{e['run_shown']}`",
                     str(lat.n_tasks),
@@ -362,3 +364,68 @@ def _pct(x: float) -> str:
 
 def _corr(x: float) -> str:
     return f"{x:.3f}" if math.isfinite(x) else "—"
+
+
+def qualitative(panels: list[dict], skipped: list[str]) -> str:
+    """The runs and test trajectory drawn per scene and each row's per-frame MSE.
+
+    ``panels``: ``{"scene", "file" (the PNG's name), "frames", "entries": [{"group", "run",
+    "run_shown", "q": Qualitative, "mse": [frames], "rollout": float}]}``.
+    """
+    out = [
+        "# Qualitative: predicted against ground-truth meshes\n",
+        "One test trajectory per scene: the first evaluation episode at the largest context "
+        "size (test task 0, its first target trajectory), as each run wrote it to "
+        "`qualitative.npz` at the end of training. One row per method (the first seed of the "
+        "group shown in the main results that has the file; the run is named below) under the "
+        "ground truth; six frames spread over the trajectory (0, (T-1)/5, ..., T-1); the first "
+        "column is the context point cloud the method was given (the first context trajectory "
+        "at its first observed frame; object points grey, collider points cyan), faded for "
+        "methods whose encoder reads no point cloud. Colliders and rigid bodies (node_type 2 "
+        "and 3) are cyan; in 2D the ground truth is drawn faintly under each prediction; 3D "
+        "scenes are drawn as surfaces with z up. MSE = mean squared error of the predicted "
+        "nodes (node_type 0 and 3) at that frame, in normalised units (world units / the "
+        "run's `pos_scale`, as in metrics.json; `world²` where the file has no scale); "
+        "'sample MSE' is this trajectory's full-rollout MSE (frames 1..T-1). One sample of "
+        "one seed: an illustration, not a statistic.\n",
+    ]
+    for p in panels:
+        q0 = p["entries"][0]["q"]
+        frames = p["frames"]
+        out.append(f"## {scene_label(p['scene'])}\n")
+        out.append(f"![qualitative {scene_label(p['scene'])}]({p['file']})\n")
+        ctx = ", ".join(map(str, q0.context_frames.tolist()))
+        out.append(
+            f"Test task {q0.task}, target trajectory {q0.target}; {q0.n_frames} frames, "
+            f"{q0.truth.shape[1]} nodes, D = {q0.dim}; C = {q0.n_context} context "
+            f"trajectories observed at frames {ctx}. Frames drawn: "
+            f"{', '.join(map(str, frames))}.\n"
+        )
+        rows = []
+        for e in p["entries"]:
+            g, q = e["group"], e["q"]
+            rows.append(
+                [
+                    method_label(g.key.method),
+                    f"aux={g.key.aux}, {g.size_text}",
+                    "?" if e["run"].seed is None else str(e["run"].seed),
+                    f"`{e['run_shown']}`",
+                    q.consumes or "?",
+                    "normalised" if q.pos_scale else "world²",
+                ]
+                + [fmt_value(float(v)) for v in e["mse"]]
+                + [fmt_value(e["rollout"])]
+            )
+        out.append(
+            md_table(
+                ["method", "variant", "seed", "run", "encoder reads", "units"]
+                + [f"MSE t={t}" for t in frames]
+                + ["sample MSE"],
+                rows,
+            )
+        )
+    if skipped:
+        out.append("\n## Not drawn\n")
+        out += [f"- {w}" for w in skipped]
+        out.append("")
+    return "\n".join(out)
