@@ -128,7 +128,7 @@ class KelvinVoigtP2:
         dt = t_end / n_steps
         D = self.material.D
         n_free = self.asm.n_free
-        u_prev = u = np.zeros(n_free)
+        u_prev2 = u_prev = u = np.zeros(n_free)
         eps_prev = eps = np.zeros((len(self.cells), self.material.n_q, 3))
         out_t, out_u, iters = [0.0], [self.displacements(u)], 0
         for n in range(1, n_steps + 1):
@@ -138,12 +138,14 @@ class KelvinVoigtP2:
                 a, s_hist, guesses = 1 + r, -r * eps @ D, [u]
             else:
                 a, s_hist = 1 + 1.5 * r, -r * (2 * eps - 0.5 * eps_prev) @ D
-                guesses = [2 * u - u_prev, u]
+                # quadratic extrapolation in time once three states exist (fewer iterations)
+                lin = 2 * u - u_prev
+                guesses = [lin, u] if n == 2 else [3 * (u - u_prev) + u_prev2, lin, u]
             if self.tau == 0:
                 s_hist = None
             u_new, k = self.solve_step(np.asarray(load(t), dtype=np.float64), a, s_hist, guesses)
             iters += k
-            u_prev, u = u, u_new
+            u_prev2, u_prev, u = u_prev, u, u_new
             eps_prev, eps = eps, self.material.strain(self.displacements(u))[1]
             if n % record_every == 0:
                 out_t.append(t)
