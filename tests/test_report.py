@@ -115,7 +115,7 @@ def report(sweep, tmp_path_factory):
     return build_report([sweep], out, fem_seconds={"scene_a": 0.5})
 
 
-NAMES = ["main_results", "context_size", "ablations", "speed_accuracy", "stability"]
+NAMES = ["main_results", "context_size", "ablations", "speed_accuracy", "stability", "sizing"]
 
 
 def _cell(md: str, row: str, col: str) -> str:
@@ -128,6 +128,12 @@ def _cell(md: str, row: str, col: str) -> str:
             header = next(h for h in split if col in h)
             return cells[header.index(col)]
     raise AssertionError(f"no row {row!r} in\n{md}")
+
+
+def test_sizing_picks_the_big_model_when_the_small_one_is_far_off(report):
+    md = (report.out / "sizing.md").read_text()
+    # PEACH big: mean MSE 0.5e-3; PEACH small: 2e-3, not within 10 % of the best
+    assert "Chosen: **enc128-sim128x15**" in md and "enc64-sim48x8" in md
 
 
 def test_every_file_is_written(report):

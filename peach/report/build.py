@@ -7,7 +7,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from peach.report import plots, tables
+from peach.report import plots, sizing, tables
 from peach.report.collect import Collection, ReportInputError, collect
 from peach.report.groups import (
     Group,
@@ -46,6 +46,11 @@ SECTIONS: dict[str, tuple[str, str]] = {
         "Qualitative",
         "predicted against ground-truth meshes of one test trajectory at six frames, and the "
         "context point cloud, per method",
+    ),
+    "sizing": (
+        "Sizing",
+        "MSE against model size per scene and the chosen size: the smallest within "
+        f"{100 * sizing.TOLERANCE:.0f} % of the best MSE",
     ),
 }
 OUTPUT_FILES = [f"{name}.{ext}" for name in SECTIONS for ext in ("md", "png")] + ["index.md"]
@@ -280,6 +285,19 @@ def build_report(
 
     # 7. qualitative: per scene, the first seed with a qualitative.npz per method
     sections["qualitative"] = _qualitative_section(out, scenes, rows, groups, warnings)
+
+    # 8. sizing: the smallest PEACH model within the tolerance of the best, per scene
+    choices = sizing.sizing_choices(groups, method=ablation_method)
+    if choices:
+        sec = Section("sizing", True, data={"choices": choices})
+        sizing.plot(out / "sizing.png", choices)
+        (out / "sizing.md").write_text("# Sizing\n\n" + sizing.table(choices))
+        sec.files = [out / "sizing.md", out / "sizing.png"]
+    else:
+        sec = Section(
+            "sizing", False, f"no scene has {ablation_method} runs at two or more model sizes"
+        )
+    sections[sec.name] = sec
 
     # outputs of an earlier report in the same folder that this one did not write
     written = {p.name for sec in sections.values() for p in sec.files} | {"index.md"}

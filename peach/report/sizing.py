@@ -1,7 +1,8 @@
 """Per-scene model sizing: the smallest model within a tolerance of the best MSE found.
 
 The rule (docs/report.md, "Sizing"): among the groups of one method and scene that differ only
-in model size (same aux and augmentation setting, the set with the most sizes), take the best
+in model size (same aux and augmentation setting and training steps; the set with the most
+sizes), take the best
 mean full-rollout MSE at the largest common context size; the chosen size is the one with the
 fewest parameters whose mean MSE is at most ``(1 + tolerance)`` times that best.
 """
@@ -55,9 +56,9 @@ def sizing_choices(
     for g in groups:
         if g.key.method != method or g.n_params() is None or not math.isfinite(g.mse().mean):
             continue
-        sets[(g.key.scene, g.key.aux, g.key.augment)].append(g)
+        sets[(g.key.scene, g.key.aux, g.key.augment, g.key.steps)].append(g)
     by_scene: dict[str, list[Group]] = {}
-    for (scene, _, _), gs in sorted(sets.items(), key=lambda kv: tuple(map(str, kv[0]))):
+    for (scene, *_), gs in sorted(sets.items(), key=lambda kv: tuple(map(str, kv[0]))):
         if len({g.key.size for g in gs}) >= 2 and len(gs) > len(by_scene.get(scene, [])):
             by_scene[scene] = gs
     out = {}
