@@ -1,0 +1,151 @@
+"""Trampoline (3D): a pre-stretched, clamped rubber membrane hit by a dropped rigid ball.
+
+A task fixes the sheet material (Young's modulus, thickness, Prony series g and tau) and the
+ball (diameter, mass); its trajectories differ only in the drop (in-plane position, height).
+See docs/scenes/trampoline.md for the physics, units and settled assumptions.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from peach.interfaces import Scene, ScenePreset
+from peach.sensing import Camera3D, observe_3d, sdf_targets_3d
+from peach_plugins.scenes.trampoline.physics import simulate_trampoline
+
+E_RANGE = (1.0e6, 5.0e6)  # Pa
+THICKNESS_RANGE = (0.15e-3, 0.40e-3)  # m, of the stress-free sheet
+G_RANGE = (0.01, 0.3)
+TAU_RANGE = (1.0e-2, 1.0e1)  # s, log-uniform
+DIAMETERS = tuple(round(0.015 + 0.005 * k, 3) for k in range(9))  # 15..55 mm
+MASS_RANGE = (0.009, 0.269)  # kg
+DENSITY_RANGE = (268.0, 7850.0)  # kg/m^3: PLA at 10 % infill .. steel
+# One camera above the sheet, oblique (as the real setup's stereo camera): it sees the top
+# of the sheet, into the dent, and the ball up to ~0.3 m above the sheet.
+CAMERAS = (Camera3D(position=(0.0, -0.45, 0.45), look_at=(0.0, 0.0, -0.02), fov_deg=60.0),)
+SCENE_BOX = (np.array([-0.15, -0.15, -0.20]), np.array([0.15, 0.15, 0.10]))  # m, SDF box
+NEAR_SIGMA = 0.005  # m, spread of near-surface SDF queries (about half an element)
+
+
+def mass_bounds(diameter: float) -> tuple[float, float]:
+    """Feasible ball mass (kg) for a diameter (m): the mass range cut by the density range."""
+    volume = np.pi / 6.0 * diameter**3
+    lo = max(MASS_RANGE[0], DENSITY_RANGE[0] * volume)
+    hi = min(MASS_RANGE[1], DENSITY_RANGE[1] * volume)
+    if lo > hi:
+        raise ValueError(f"no ball mass fits diameter {diameter} m within the density bounds")
+    return lo, hi
+
+
+class Trampoline(Scene):
+    name = "trampoline"
+    dim = 3
+    dt = 0.008  # s between stored frames (physics.FRAME_DT)
+    param_names = (
+        "youngs_modulus",
+        "thickness",
+        "prony_g",
+        "prony_tau",
+        "ball_diameter",
+        "ball_mass",
+    )
+    param_ranges = {
+        "youngs_modulus": E_RANGE,
+        "thickness": THICKNESS_RANGE,
+        "prony_g": G_RANGE,
+        "prony_tau": TAU_RANGE,
+        "ball_diameter": (DIAMETERS[0], DIAMETERS[-1]),
+        "ball_mass": MASS_RANGE,
+    }
+    log_params = ("prony_tau",)
+    presets = {
+        # seconds, for tests: 8 x 8 quads (145 nodes; the spacing needs balls >= 40 mm),
+        # a 42-node ball, 9 frames
+        "tiny": ScenePreset(
+            tasks={"train": 3, "val": 2, "test": 2},
+            trajectories_per_task=3,
+            n_points=64,
+            n_sdf_queries=32,
+            options={"n_grid": 8, "n_frames": 9, "ball_subdivisions": 1, "min_diameter": 0.04},
+        ),
+        # the CPU benchmark scale (docs/results/data_generation.md)
+        "small": ScenePreset(
+            tasks={"train": 64, "val": 8, "test": 8},
+            trajectories_per_task=10,
+            n_points=1024,
+            n_sdf_queries=256,
+        ),
+        # the paper's counts
+        "paper": ScenePreset(
+            tasks={"train": 600, "val": 100, "test": 100},
+            trajectories_per_task=10,
+            n_points=1024,
+            n_sdf_queries=256,
+        ),
+    }
+
+    def sample_params(
+        self, rng: np.random.Generator, split: str, preset: ScenePreset
+    ) -> np.ndarray:
+        """E, t, g uniform; tau log-uniform; diameter uniform over the 5 mm steps (from the
+        preset's ``min_diameter``); mass uniform over the masses that respect both the mass
+        range and the density range for that diameter (the same as drawing the mass uniformly
+        from [0.009, 0.269] kg and rejecting densities outside [268, 7850] kg/m^3)."""
+        d_min = float(preset.options.get("min_diameter", DIAMETERS[0]))
+        diameters = [d for d in DIAMETERS if d >= d_min - 1e-12]
+        if not diameters:
+            raise ValueError(
+                f"option min_diameter = {d_min} m leaves no ball diameter; expected <= "
+                f"{DIAMETERS[-1]} m"
+            )
+        young = rng.uniform(*E_RANGE)
+        thickness = rng.uniform(*THICKNESS_RANGE)
+        g = rng.uniform(*G_RANGE)
+        tau = float(np.exp(rng.uniform(*np.log(TAU_RANGE))))
+        diameter = diameters[int(rng.integers(len(diameters)))]
+        mass = rng.uniform(*mass_bounds(diameter))
+        return np.array([young, thickness, g, tau, diameter, mass])
+
+    def generate_trajectory(
+        self, params: np.ndarray, rng: np.random.Generator, preset: ScenePreset
+    ) -> dict[str, np.ndarray]:
+        opts = dict(preset.options)
+        young, thickness, g, tau, diameter, mass = (float(p) for p in params)
+        sim = simulate_trampoline(
+            young,
+            thickness,
+            g,
+            tau,
+            diameter,
+            mass,
+            rng,
+            n_frames=int(opts.get("n_frames", 25)),
+            n_grid=int(opts.get("n_grid", 24)),
+            ball_subdivisions=int(opts.get("ball_subdivisions", 2)),
+        )
+        pos = sim["mesh_pos"].astype(np.float64)
+        bodies = [(sim["sheet_cells"], 0), (sim["ball_cells"], 1)]
+        pc_pos, pc_type, pc_frames = observe_3d(
+            pos, bodies, list(CAMERAS), preset.n_points, every=2, rng=rng
+        )
+        # the sheet's nodes only: the SDF is that of the deformable sheet
+        sdf_query, sdf_value = sdf_targets_3d(
+            pos[:, : sim["n_sheet"]],
+            sim["sheet_cells"],
+            pc_frames,
+            preset.n_sdf_queries,
+            SCENE_BOX[0],
+            SCENE_BOX[1],
+            NEAR_SIGMA,
+            rng,
+        )
+        return {
+            "mesh_pos": sim["mesh_pos"],
+            "cells": sim["cells"],
+            "node_type": sim["node_type"],
+            "pc_pos": pc_pos,
+            "pc_type": pc_type,
+            "pc_frames": pc_frames,
+            "sdf_query": sdf_query,
+            "sdf_value": sdf_value,
+        }
