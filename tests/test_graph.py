@@ -79,3 +79,25 @@ def test_rigid_edges_ignore_scripted_colliders():
     pos0 = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.05, 0.0, 2.0]])
     node_type = np.array([0, 2, 3], np.int8)
     assert _pairs(rigid_edges(pos0, node_type, 0.3)) == {(2, 0), (0, 2)}
+
+
+def test_trampoline_record_links_the_ball_to_the_sheet_under_it():
+    from peach_plugins.scenes.trampoline import Trampoline
+
+    sc = Trampoline()
+    preset = sc.preset("tiny")
+    rng = np.random.default_rng(0)
+    rec = sc.generate_trajectory(sc.sample_params(rng, "train", preset), rng, preset)
+    pos, nt = rec["mesh_pos"].astype(np.float64), rec["node_type"]
+    h = median_edge_length(pos[0], mesh_edges(rec["cells"]))
+    e = collider_edges(pos, nt, h)
+    ball, sheet = e[0][nt[e[0]] == 3], e[1][nt[e[0]] == 3]
+    assert len(ball) > 0 and set(np.unique(nt[sheet])) <= {0, 1}
+    centre = pos[0, nt == 3].mean(0)
+    radius = np.linalg.norm(pos[0, nt == 3] - centre, axis=1).max()
+    # every linked sheet node lies within the ball's footprint widened by h, and the sheet
+    # node right under the ball is linked
+    off = np.linalg.norm(pos[0, sheet, :2] - centre[:2], axis=1)
+    assert off.max() < radius + h
+    under = np.argmin(np.linalg.norm(pos[0, nt != 3, :2] - centre[:2], axis=1))
+    assert under in set(sheet.tolist())
