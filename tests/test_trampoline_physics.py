@@ -290,3 +290,18 @@ def test_tiny_preset_end_to_end(tmp_path):
         assert list(f.attrs["param_names"]) == list(Trampoline.param_names)
         g = f["task_00000/traj_00"]
         assert g["mesh_pos"].shape[2] == 3 and 3 in g["node_type"][()]
+
+
+@pytest.mark.parametrize(
+    "options,match",
+    [({"n_grid": 1}, "n_grid"), ({"n_frames": 2}, "n_frames"), ({"colour": 1}, "unknown")],
+)
+def test_bad_options_are_named(options, match):
+    from peach.interfaces import ScenePreset
+
+    preset = ScenePreset(tasks={"train": 1}, trajectories_per_task=1, options=options)
+    params = Trampoline().sample_params(
+        np.random.default_rng(0), "train", Trampoline.presets["tiny"]
+    )
+    with pytest.raises(ValueError, match=match):
+        Trampoline().generate_trajectory(params, np.random.default_rng(0), preset)

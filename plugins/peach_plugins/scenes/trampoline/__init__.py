@@ -11,7 +11,7 @@ import numpy as np
 
 from peach.interfaces import Scene, ScenePreset
 from peach.sensing import Camera3D, observe_3d, sdf_targets_3d
-from peach_plugins.scenes.trampoline.physics import simulate_trampoline
+from peach_plugins.scenes.trampoline.physics import FRAME_DT, LEAD_FRAMES, simulate_trampoline
 
 E_RANGE = (1.0e6, 5.0e6)  # Pa
 THICKNESS_RANGE = (0.15e-3, 0.40e-3)  # m, of the stress-free sheet
@@ -27,6 +27,31 @@ SCENE_BOX = (np.array([-0.15, -0.15, -0.20]), np.array([0.15, 0.15, 0.10]))  # m
 NEAR_SIGMA = 0.005  # m, spread of near-surface SDF queries (about half an element)
 
 
+OPTIONS = ("n_grid", "n_frames", "ball_subdivisions", "min_diameter")
+
+
+def _options(preset: ScenePreset) -> dict:
+    """The preset's scene options with defaults, checked (a clear error names the option)."""
+    opts = dict(preset.options)
+    unknown = sorted(set(opts) - set(OPTIONS))
+    if unknown:
+        raise ValueError(f"unknown trampoline option(s) {unknown}; expected some of {OPTIONS}")
+    out = {
+        "n_grid": int(opts.get("n_grid", 24)),
+        "n_frames": int(opts.get("n_frames", 25)),
+        "ball_subdivisions": int(opts.get("ball_subdivisions", 2)),
+    }
+    if out["n_grid"] < 2:
+        raise ValueError(f"option n_grid must be >= 2 quads per side, got {out['n_grid']}")
+    if out["n_frames"] <= LEAD_FRAMES:
+        raise ValueError(f"option n_frames must be > {LEAD_FRAMES}, got {out['n_frames']}")
+    if not 0 <= out["ball_subdivisions"] <= 4:
+        raise ValueError(
+            f"option ball_subdivisions must be in 0..4, got {out['ball_subdivisions']}"
+        )
+    return out
+
+
 def mass_bounds(diameter: float) -> tuple[float, float]:
     """Feasible ball mass (kg) for a diameter (m): the mass range cut by the density range."""
     volume = np.pi / 6.0 * diameter**3
@@ -40,7 +65,7 @@ def mass_bounds(diameter: float) -> tuple[float, float]:
 class Trampoline(Scene):
     name = "trampoline"
     dim = 3
-    dt = 0.008  # s between stored frames (physics.FRAME_DT)
+    dt = FRAME_DT  # s between stored frames (8 ms)
     param_names = (
         "youngs_modulus",
         "thickness",
@@ -109,7 +134,7 @@ class Trampoline(Scene):
     def generate_trajectory(
         self, params: np.ndarray, rng: np.random.Generator, preset: ScenePreset
     ) -> dict[str, np.ndarray]:
-        opts = dict(preset.options)
+        opts = _options(preset)
         young, thickness, g, tau, diameter, mass = (float(p) for p in params)
         sim = simulate_trampoline(
             young,
@@ -119,9 +144,7 @@ class Trampoline(Scene):
             diameter,
             mass,
             rng,
-            n_frames=int(opts.get("n_frames", 25)),
-            n_grid=int(opts.get("n_grid", 24)),
-            ball_subdivisions=int(opts.get("ball_subdivisions", 2)),
+            **opts,
         )
         pos = sim["mesh_pos"].astype(np.float64)
         bodies = [(sim["sheet_cells"], 0), (sim["ball_cells"], 1)]
