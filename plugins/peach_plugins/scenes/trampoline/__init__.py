@@ -11,6 +11,7 @@ import numpy as np
 
 from peach.interfaces import Scene, ScenePreset
 from peach.sensing import Camera3D, observe_3d, sdf_targets_3d
+from peach_plugins.scenes.trampoline.explicit import Unstable
 from peach_plugins.scenes.trampoline.physics import FRAME_DT, LEAD_FRAMES, simulate_trampoline
 
 E_RANGE = (1.0e6, 5.0e6)  # Pa
@@ -25,6 +26,7 @@ DENSITY_RANGE = (268.0, 7850.0)  # kg/m^3: PLA at 10 % infill .. steel
 CAMERAS = (Camera3D(position=(0.0, -0.45, 0.45), look_at=(0.0, 0.0, -0.02), fov_deg=60.0),)
 SCENE_BOX = (np.array([-0.15, -0.15, -0.20]), np.array([0.15, 0.15, 0.10]))  # m, SDF box
 NEAR_SIGMA = 0.005  # m, spread of near-surface SDF queries (about half an element)
+MAX_RETRIES = 3  # drops drawn again when the integration diverges even at the smallest step
 
 
 OPTIONS = ("n_grid", "n_frames", "ball_subdivisions", "min_diameter")
@@ -136,16 +138,14 @@ class Trampoline(Scene):
     ) -> dict[str, np.ndarray]:
         opts = _options(preset)
         young, thickness, g, tau, diameter, mass = (float(p) for p in params)
-        sim = simulate_trampoline(
-            young,
-            thickness,
-            g,
-            tau,
-            diameter,
-            mass,
-            rng,
-            **opts,
-        )
+        for attempt in range(MAX_RETRIES):
+            try:
+                sim = simulate_trampoline(young, thickness, g, tau, diameter, mass, rng, **opts)
+                break
+            except Unstable:
+                # not seen in testing (step halving sufficed): draw another drop from rng
+                if attempt == MAX_RETRIES - 1:
+                    raise
         pos = sim["mesh_pos"].astype(np.float64)
         bodies = [(sim["sheet_cells"], 0), (sim["ball_cells"], 1)]
         pc_pos, pc_type, pc_frames = observe_3d(
