@@ -165,6 +165,9 @@ def test_sdf_flat_sheet_analytic():
     np.testing.assert_allclose(signed_distance_3d(out, v, f), d, atol=1e-6)
     # flipping the triangles flips the sign
     np.testing.assert_allclose(signed_distance_3d(q, v, f[:, ::-1]), -q[:, 2], atol=1e-12)
+    # vertices of another body (not in ``faces``) change nothing, even right at the queries
+    extra = np.concatenate([v, q[:50] + 1e-3])
+    np.testing.assert_allclose(signed_distance_3d(q, extra, f), q[:, 2], atol=1e-12)
 
 
 def test_sdf_tilted_plane_and_ridge():

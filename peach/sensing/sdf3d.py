@@ -116,13 +116,14 @@ def signed_distance_3d(
     tri = x[topo.faces]  # [F, 3, 3]
     centre = tri.mean(1)
     reach = np.linalg.norm(tri - centre[:, None], axis=2).max(1)  # [F]
+    used = x[np.unique(topo.faces)]  # vertices of other bodies must not set the bound
     out = np.empty(len(q))
     step = max(1, _CHUNK // max(len(topo.faces), len(x)))
     for q0 in range(0, len(q), step):
         p = q[q0 : q0 + step]
         # Exact search over candidates only: a triangle can hold the closest point only if
         # its bounding sphere comes closer than the nearest vertex (an upper bound).
-        upper = np.sqrt(((p[:, None] - x[None]) ** 2).sum(2).min(1))  # [q]
+        upper = np.sqrt(((p[:, None] - used[None]) ** 2).sum(2).min(1))  # [q]
         lower = np.sqrt(((p[:, None] - centre[None]) ** 2).sum(2)) - reach  # [q, F]
         cq, cf = np.nonzero(lower <= upper[:, None] * (1 + 1e-9) + 1e-12)
         cp, code = closest_point_triangles(p[cq], tri[cf, 0], tri[cf, 1], tri[cf, 2])
