@@ -34,6 +34,8 @@ def test_cache_is_bounded(tiny_data):
     for j in range(store.n_traj(0)):
         store.traj(0, j)
     assert 1 <= len(store._traj) <= 3 and store._cached_bytes <= 2.5 * one + one
-    np.testing.assert_array_equal(store.traj(0, 0)["mesh_pos"], TaskStore(path).traj(0, 0)["mesh_pos"])
+    np.testing.assert_array_equal(
+        store.traj(0, 0)["mesh_pos"], TaskStore(path).traj(0, 0)["mesh_pos"]
+    )
     compute_stats(store)  # streams without filling the cache further
     assert store._cached_bytes <= 2.5 * one + one
