@@ -118,8 +118,14 @@ def test_bending_operator_on_a_grid():
     a = mixed_voronoi_areas(sheet.nodes, sheet.cells)
     np.testing.assert_allclose(a.sum(), 16.0)
     np.testing.assert_allclose(a[~sheet.edge], 1.0)
-    # clamped operator: symmetric positive definite on the free nodes; a quadratic bowl
-    # w = (1 - x^2)(1 - y^2) has Laplacian -2 (2 - x^2 - y^2), matched at interior nodes
+    # a bowl w = (1 - x^2)(1 - y^2) has Laplacian -2 (2 - x^2 - y^2), matched (exactly, as
+    # the 5-point stencil is exact for it) at the interior nodes
+    x, y = sheet.nodes[:, 0], sheet.nodes[:, 1]
+    w = (1 - x**2) * (1 - y**2)
+    np.testing.assert_allclose(
+        (lap @ w / a)[~sheet.edge], (-2 * (2 - x**2 - y**2))[~sheet.edge], atol=1e-12
+    )
+    # clamped operator: symmetric positive definite on the free nodes
     q = clamped_bending_matrix(
         sheet.ext_nodes, sheet.ext_cells, sheet.ext_to_node, sheet.domain_cells, 25, 1.0
     )

@@ -16,11 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-
-def plane_stress_matrix(young: float, poisson: float) -> np.ndarray:
-    """Plane-stress elasticity in Voigt form ``[3, 3]`` (engineering shear strain)."""
-    c = young / (1 - poisson**2)
-    return c * np.array([[1, poisson, 0], [poisson, 1, 0], [0, 0, 0.5 * (1 - poisson)]])
+from .svk import plane_stress_matrix  # the same Voigt convention (engineering shear strain)
 
 
 class SVKMembrane:
