@@ -173,7 +173,8 @@ def drops():
 
 def test_no_penetration(drops):
     for out in drops:
-        r = out["ball_cells"].size and 0.5 * np.ptp(out["mesh_pos"][0, out["n_sheet"] :, 2])
+        r = 0.5 * np.ptp(out["mesh_pos"][0, out["n_sheet"] :, 2])  # ball radius (icosphere poles)
+        assert r > 0
         pen = out["diagnostics"]["max_penetration"]
         assert pen < 2e-3 * r, (pen, r)
         # every sheet node outside the sphere at every stored frame
