@@ -42,6 +42,7 @@ class Scene(ABC):
     # parameters sampled log-uniformly: normalised (to [-1, 1]) in log space
     log_params: ClassVar[tuple[str, ...]] = ()
     version: ClassVar[str] = "1"  # bump when the generated data changes
+    option_names: ClassVar[tuple[str, ...]] = ()  # the ScenePreset.options keys it reads
 
     def preset(self, name: str) -> ScenePreset:
         from peach.errors import ConfigError
@@ -52,6 +53,19 @@ class Scene(ABC):
                 f"available: {', '.join(self.presets)}"
             )
         return self.presets[name]
+
+    def checked_options(self, preset: ScenePreset) -> dict:
+        """``preset.options`` as a dict, refusing keys the scene does not read (a typo in a
+        preset would otherwise be silently ignored)."""
+        from peach.errors import ConfigError
+
+        unknown = sorted(set(preset.options) - set(self.option_names))
+        if unknown:
+            raise ConfigError(
+                f"unknown {self.name} preset option(s) {unknown}; "
+                f"expected some of {list(self.option_names)}"
+            )
+        return dict(preset.options)
 
     @abstractmethod
     def sample_params(

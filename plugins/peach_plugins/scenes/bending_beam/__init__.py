@@ -46,6 +46,7 @@ class BendingBeam(Scene):
     dt = DURATION / (N_FRAMES - 1)  # time units between stored frames
     param_names = ("youngs_modulus", "poisson_ratio", "relaxation_time")
     param_ranges = PARAM_RANGES
+    option_names = ("mesh_scale", "steps_per_frame")
     log_params = ("youngs_modulus", "relaxation_time")
     presets = {
         # seconds, for tests: element size x 2.5 (~20 x 2 elements), one BDF2 step per frame
@@ -87,7 +88,7 @@ class BendingBeam(Scene):
     def generate_trajectory(
         self, params: np.ndarray, rng: np.random.Generator, preset: ScenePreset
     ) -> dict[str, np.ndarray]:
-        opts = dict(preset.options)
+        opts = self.checked_options(preset)
         mesh_scale = float(opts.get("mesh_scale", 1.0))
         steps = int(opts.get("steps_per_frame", STEPS_PER_FRAME))
         if mesh_scale <= 0 or steps < 1:

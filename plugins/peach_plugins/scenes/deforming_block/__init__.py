@@ -31,6 +31,7 @@ class DeformingBlock(Scene):
     dt = 1.0  # quasi-static: one stored frame per unit of pseudo-time
     param_names = ("poisson_ratio",)
     param_ranges = {"poisson_ratio": NU_RANGE}
+    option_names = ("n_frames", "nx", "ny", "ood")
     presets = {
         # seconds, for tests: coarse 5x5 mesh and 12 frames
         "tiny": ScenePreset(
@@ -85,7 +86,7 @@ class DeformingBlock(Scene):
     def generate_trajectory(
         self, params: np.ndarray, rng: np.random.Generator, preset: ScenePreset
     ) -> dict[str, np.ndarray]:
-        opts = dict(preset.options)
+        opts = self.checked_options(preset)
         for attempt in range(MAX_RETRIES):
             try:
                 sim = simulate_block(

@@ -34,6 +34,7 @@ class SheetDeformation(Scene):
     dt = 1.0  # quasi-static: one stored frame per unit of pseudo-time (load ramp)
     param_names = ("youngs_modulus",)
     param_ranges = {"youngs_modulus": E_RANGE}
+    option_names = ("n_frames", "n", "camera_px")
     log_params = ("youngs_modulus",)
     presets = {
         # seconds, for tests: coarse 7x7 mesh, 8 frames, a small camera image
@@ -69,7 +70,7 @@ class SheetDeformation(Scene):
     def generate_trajectory(
         self, params: np.ndarray, rng: np.random.Generator, preset: ScenePreset
     ) -> dict[str, np.ndarray]:
-        opts = dict(preset.options)
+        opts = self.checked_options(preset)
         width, height = opts.get("camera_px", (160, 120))
         for attempt in range(MAX_RETRIES):
             try:

@@ -76,6 +76,7 @@ class Trampoline(Scene):
         "ball_diameter",
         "ball_mass",
     )
+    option_names = tuple(OPTIONS)
     param_ranges = {
         "youngs_modulus": E_RANGE,
         "thickness": THICKNESS_RANGE,
