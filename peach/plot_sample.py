@@ -17,6 +17,21 @@ import numpy as np
 from peach.data.format import check_file, task_name, traj_name
 
 
+def _group(f, path, task: int, traj: int):
+    """The ``traj_XX`` group of task ``task``, or a DataError naming what exists."""
+    from peach.errors import DataError
+
+    tasks = sorted(k for k in f if k.startswith("task_"))
+    if task_name(task) not in f:
+        raise DataError(f"{path}: no task {task} (--task); the file has tasks 0..{len(tasks) - 1}")
+    trajs = sorted(k for k in f[task_name(task)] if k.startswith("traj_"))
+    if traj_name(traj) not in f[task_name(task)]:
+        raise DataError(
+            f"{path}: task {task} has no trajectory {traj} (--traj); it has 0..{len(trajs) - 1}"
+        )
+    return f[task_name(task)][traj_name(traj)]
+
+
 def plot_trajectory_2d(
     path: str | Path, out: str | Path, task: int = 0, traj: int = 0, n_panels: int = 4
 ) -> Path:
@@ -29,7 +44,7 @@ def plot_trajectory_2d(
     if int(attrs["dim"]) != 2:
         raise ValueError(f"{path}: plot_trajectory_2d needs a 2D scene, got dim={attrs['dim']}")
     with h5py.File(path, "r") as f:
-        g = f[task_name(task)][traj_name(traj)]
+        g = _group(f, path, task, traj)
         pos, cells, nt = g["mesh_pos"][()], g["cells"][()], g["node_type"][()]
         pc, pct, pcf = g["pc_pos"][()], g["pc_type"][()], g["pc_frames"][()]
         params = f[task_name(task)].attrs["params"]
@@ -72,7 +87,7 @@ def plot_trajectory_3d(
     if int(attrs["dim"]) != 3:
         raise ValueError(f"{path}: plot_trajectory_3d needs a 3D scene, got dim={attrs['dim']}")
     with h5py.File(path, "r") as f:
-        g = f[task_name(task)][traj_name(traj)]
+        g = _group(f, path, task, traj)
         pos, cells, nt = g["mesh_pos"][()], g["cells"][()], g["node_type"][()]
         pc, pct, pcf = g["pc_pos"][()], g["pc_type"][()], g["pc_frames"][()]
         params = f[task_name(task)].attrs["params"]

@@ -168,3 +168,16 @@ def test_other_format_version_is_refused_and_kept(tmp_path):
 def test_help_lists_usage():
     p = run_cli("peach-data", "--help")
     assert "peach-data scene=<name>" in p.stdout and "data_dir" in p.stdout
+
+
+def test_plot_sample_draws_and_names_a_missing_task(tiny_data, tmp_path):
+    from peach.errors import DataError
+    from peach.plot_sample import plot_trajectory
+
+    path = tiny_data / "deforming_block" / "tiny" / "train.h5"
+    plot_trajectory(path, tmp_path / "p.png")
+    assert (tmp_path / "p.png").stat().st_size > 1000
+    with pytest.raises(DataError, match=r"no task 99 \(--task\)"):
+        plot_trajectory(path, tmp_path / "q.png", task=99)
+    with pytest.raises(DataError, match=r"no trajectory 42 \(--traj\)"):
+        plot_trajectory(path, tmp_path / "q.png", traj=42)
