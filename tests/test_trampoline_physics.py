@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from conftest import run_cli
 
-from peach_plugins.scenes.trampoline import DIAMETERS, Trampoline, mass_bounds
+from peach_plugins.scenes.trampoline import DIAMETERS, N_GRID, Trampoline, mass_bounds
 from peach_plugins.scenes.trampoline.ball import closest_points, sphere_contact
 from peach_plugins.scenes.trampoline.explicit import Ball, integrate, max_frequency
 from peach_plugins.scenes.trampoline.membrane import (
@@ -38,15 +38,15 @@ def _sheet(n: int, young: float, thickness: float):
 
 
 def test_grid_counts_orientation_and_mass():
-    ref, cells, boundary = grid_with_centres(24, SIZE_REF)
-    assert ref.shape == (1201, 2) and cells.shape == (2304, 3)
-    assert boundary.sum() == 4 * 24
+    ref, cells, boundary = grid_with_centres(N_GRID, SIZE_REF)
+    assert N_GRID == 25 and ref.shape == (1301, 2) and cells.shape == (2500, 3)
+    assert boundary.sum() == 4 * 25
     mem = Membrane(ref, cells, 3e6, 0.3e-3, DENSITY)  # raises on clockwise cells
     assert np.isclose(mem.area.sum(), SIZE_REF**2)
     assert np.isclose(mem.mass.sum(), DENSITY * 0.3e-3 * SIZE_REF**2)
-    # node spacing (centre to corner) at the pre-stretch stays near the smallest ball radius
-    spacing = STRETCH * SIZE_REF / 24 / np.sqrt(2)
-    assert spacing < 1.03 * DIAMETERS[0] / 2
+    # node spacing (centre to corner) at the pre-stretch: below the smallest ball radius
+    spacing = STRETCH * SIZE_REF / N_GRID / np.sqrt(2)
+    assert spacing < DIAMETERS[0] / 2
 
 
 def test_forces_are_the_energy_gradient_and_prestretch_is_equilibrium():

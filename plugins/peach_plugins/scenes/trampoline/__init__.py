@@ -29,6 +29,9 @@ NEAR_SIGMA = 0.005  # m, spread of near-surface SDF queries (about half an eleme
 MAX_RETRIES = 3  # drops drawn again when the integration diverges even at the smallest step
 
 
+# 25 x 25 quads: centre-to-corner spacing 7.35 mm at the pre-stretch, below the smallest
+# ball radius (7.5 mm); 24 x 24 would be 7.66 mm
+N_GRID = 25
 OPTIONS = ("n_grid", "n_frames", "ball_subdivisions", "min_diameter")
 
 
@@ -39,7 +42,7 @@ def _options(preset: ScenePreset) -> dict:
     if unknown:
         raise ValueError(f"unknown trampoline option(s) {unknown}; expected some of {OPTIONS}")
     out = {
-        "n_grid": int(opts.get("n_grid", 24)),
+        "n_grid": int(opts.get("n_grid", N_GRID)),
         "n_frames": int(opts.get("n_frames", 25)),
         "ball_subdivisions": int(opts.get("ball_subdivisions", 2)),
     }
@@ -65,6 +68,7 @@ def mass_bounds(diameter: float) -> tuple[float, float]:
 
 
 class Trampoline(Scene):
+    version = "2"  # 2: 25 x 25 grid (was 24 x 24)
     name = "trampoline"
     dim = 3
     dt = FRAME_DT  # s between stored frames (8 ms)

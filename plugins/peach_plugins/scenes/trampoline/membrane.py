@@ -24,7 +24,7 @@ def grid_with_centres(n: int, size: float) -> tuple[np.ndarray, np.ndarray, np.n
 
     Returns ``nodes [(n+1)^2 + n^2, 2]`` (corner nodes row-major first, then the quad
     centres), ``cells [4 n^2, 3]`` int64 counter-clockwise, and the boolean ``boundary [N]``
-    of nodes on the square's edge.  n = 24 gives 1,201 nodes and 2,304 triangles.
+    of nodes on the square's edge.  n = 24 gives 1,201 nodes and 2,304 triangles; n = 25 (the scene) 1,301 and 2,500.
     """
     s = np.linspace(-size / 2, size / 2, n + 1)
     gx, gy = np.meshgrid(s, s, indexing="xy")

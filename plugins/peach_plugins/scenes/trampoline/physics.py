@@ -3,7 +3,7 @@
 Settled modelling choices (SI units; see docs/scenes/trampoline.md):
 
 * Sheet: stress-free square of 245 mm, pre-stretched equibiaxially to 260 mm and clamped on
-  its edge (the rigid frame); 24 x 24 quads with a centre node each (1,201 nodes, 2,304
+  its edge (the rigid frame); 25 x 25 quads with a centre node each (1,301 nodes, 2,500
   constant-strain triangles).  Incompressible neo-Hookean (``membrane.py``), E per task,
   thickness t0 per task (of the stress-free sheet), rubber density 1,100 kg/m^3, lumped mass.
 * Viscoelasticity: one-term Prony series (``prony.py``) on the membrane stress; the prestretch
@@ -65,7 +65,7 @@ def simulate_trampoline(
     ball_mass: float,
     rng: np.random.Generator,
     n_frames: int = 25,
-    n_grid: int = 24,
+    n_grid: int = 25,
     ball_subdivisions: int = 2,
     drop: tuple[float, float, float] | None = None,
     gravity: float = GRAVITY,
