@@ -1,5 +1,6 @@
 """peach-data: format contract, determinism across jobs, resume after SIGINT, bad input."""
 
+import shutil
 import signal
 import subprocess
 import time
@@ -73,13 +74,19 @@ def test_interrupt_resume_and_jobs_independence(tiny_data, tmp_path):
         "jobs=1",
         "progress=false",
     ]
-    p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     staging = d / "deforming_block" / "tiny" / ".staging"
-    t0 = time.time()
-    while len(list(staging.rglob("traj_*.npz"))) < 3 and time.time() - t0 < 120:
-        time.sleep(0.05)
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
+    # The tiny preset takes seconds: on a loaded machine the run can end before the signal
+    # lands. Such a race says nothing about interruption, so it is retried on a fresh dir.
+    for _attempt in range(3):
+        shutil.rmtree(d, ignore_errors=True)
+        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        t0 = time.time()
+        while len(list(staging.rglob("traj_*.npz"))) < 3 and time.time() - t0 < 120:
+            time.sleep(0.02)
+        p.send_signal(signal.SIGINT)
+        out, err = p.communicate(timeout=60)
+        if p.returncode != 0:
+            break
     assert p.returncode == 130, err
     assert "resume" in err
     # nothing half-written under a final name
