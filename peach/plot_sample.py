@@ -32,6 +32,19 @@ def _group(f, path, task: int, traj: int):
     return f[task_name(task)][traj_name(traj)]
 
 
+def _load(path, task: int, traj: int, dim: int):
+    """Root attributes and (mesh_pos, cells, node_type, pc_pos, pc_type, pc_frames, params)
+    of one trajectory of a ``dim``-D dataset."""
+    attrs = check_file(path)
+    if int(attrs["dim"]) != dim:
+        raise ValueError(f"{path}: this plot needs a {dim}D scene, got dim={attrs['dim']}")
+    with h5py.File(path, "r") as f:
+        g = _group(f, path, task, traj)
+        keys = ("mesh_pos", "cells", "node_type", "pc_pos", "pc_type", "pc_frames")
+        arrays = tuple(g[k][()] for k in keys)
+        return attrs, (*arrays, f[task_name(task)].attrs["params"])
+
+
 def plot_trajectory_2d(
     path: str | Path, out: str | Path, task: int = 0, traj: int = 0, n_panels: int = 4
 ) -> Path:
@@ -40,14 +53,7 @@ def plot_trajectory_2d(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    attrs = check_file(path)
-    if int(attrs["dim"]) != 2:
-        raise ValueError(f"{path}: plot_trajectory_2d needs a 2D scene, got dim={attrs['dim']}")
-    with h5py.File(path, "r") as f:
-        g = _group(f, path, task, traj)
-        pos, cells, nt = g["mesh_pos"][()], g["cells"][()], g["node_type"][()]
-        pc, pct, pcf = g["pc_pos"][()], g["pc_type"][()], g["pc_frames"][()]
-        params = f[task_name(task)].attrs["params"]
+    attrs, (pos, cells, nt, pc, pct, pcf, params) = _load(path, task, traj, dim=2)
     ks = np.linspace(0, len(pcf) - 1, n_panels).round().astype(int)
     fig, axes = plt.subplots(1, n_panels, figsize=(3.2 * n_panels, 3.4), sharex=True, sharey=True)
     obj_cells = cells[(nt[cells] != 2).all(1)]
@@ -83,14 +89,7 @@ def plot_trajectory_3d(
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    attrs = check_file(path)
-    if int(attrs["dim"]) != 3:
-        raise ValueError(f"{path}: plot_trajectory_3d needs a 3D scene, got dim={attrs['dim']}")
-    with h5py.File(path, "r") as f:
-        g = _group(f, path, task, traj)
-        pos, cells, nt = g["mesh_pos"][()], g["cells"][()], g["node_type"][()]
-        pc, pct, pcf = g["pc_pos"][()], g["pc_type"][()], g["pc_frames"][()]
-        params = f[task_name(task)].attrs["params"]
+    attrs, (pos, cells, nt, pc, pct, pcf, params) = _load(path, task, traj, dim=3)
     ks = np.linspace(0, len(pcf) - 1, n_panels).round().astype(int)
     body = np.isin(nt, (2, 3))  # scripted colliders and rigid bodies
     obj_cells = cells[~body[cells].all(1)]
