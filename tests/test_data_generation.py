@@ -79,7 +79,15 @@ def test_interrupt_resume_and_jobs_independence(tiny_data, tmp_path):
     # lands. Such a race says nothing about interruption, so it is retried on a fresh dir.
     for _attempt in range(3):
         shutil.rmtree(d, ignore_errors=True)
-        p = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        # default SIGINT in the child: an in-process generation earlier in the session may
+        # have left SIGINT ignored in this process, and children inherit that
+        p = subprocess.Popen(
+            cmd,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+        )
         t0 = time.time()
         while len(list(staging.rglob("traj_*.npz"))) < 3 and time.time() - t0 < 120:
             time.sleep(0.02)
