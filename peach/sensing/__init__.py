@@ -10,6 +10,7 @@ from peach.sensing.observe2d import observe_2d, sdf_targets_2d
 from peach.sensing.observe3d import observe_3d
 from peach.sensing.raycast2d import Camera2D, cast_cameras_2d, cast_rays_2d
 from peach.sensing.raycast3d import Camera3D, cast_cameras_3d
+from peach.sensing.record import sensed_record
 from peach.sensing.sdf2d import sample_sdf_queries, signed_distance_2d
 from peach.sensing.sdf3d import sample_sdf_queries_3d, sdf_targets_3d, signed_distance_3d
 
@@ -29,4 +30,5 @@ __all__ = [
     "sample_sdf_queries_3d",
     "sdf_targets_3d",
     "signed_distance_3d",
+    "sensed_record",
 ]

@@ -32,8 +32,20 @@ def closest_point_triangles(
     """Closest points of ``p`` on triangles ``a, b, c``, all [..., 3] (broadcast, e.g. p
     [Q, 1, 3] against [1, F, 3], or paired rows [M, 3]).
 
-    Returns the closest points [..., 3] and the closest-feature code [...] int8
-    (region test of Ericson, Real-Time Collision Detection, 5.1.5, vectorised).
+    Returns the closest points [..., 3] and the closest-feature code [...] int8.
+    """
+    v, w, code = closest_point_barycentric(p, a, b, c)
+    return a + v[..., None] * (b - a) + w[..., None] * (c - a), code
+
+
+def closest_point_barycentric(
+    p: np.ndarray, a: np.ndarray, b: np.ndarray, c: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Barycentric weights ``v, w`` [...] (of ``b`` and ``c``; ``a`` has 1 - v - w) of the
+    closest points of ``p`` on triangles ``a, b, c`` (shapes as in
+    :func:`closest_point_triangles`), and the closest-feature code [...] int8.
+
+    Region test of Ericson, Real-Time Collision Detection, 5.1.5, vectorised.
     """
     ab, ac = b - a, c - a
     ap, bp, cp = p - a, p - b, p - c
@@ -67,7 +79,7 @@ def closest_point_triangles(
         v = np.where(mask, rv, v)
         w = np.where(mask, rw, w)
         code = np.where(mask, np.int8(rc), code)
-    return a + v[..., None] * ab + w[..., None] * ac, code
+    return v, w, code
 
 
 class _Topology:

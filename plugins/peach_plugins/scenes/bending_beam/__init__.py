@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from peach.data.retry import retry
 from peach.fem.solver import ConvergenceError
 from peach.interfaces import Scene, ScenePreset
-from peach.sensing import Camera2D, observe_2d, sdf_targets_2d
+from peach.sensing import Camera2D, sensed_record
 from peach_plugins.scenes.bending_beam.physics import (
     DURATION,
     N_FRAMES,
@@ -97,33 +98,24 @@ class BendingBeam(Scene):
                 f"got {mesh_scale} and {steps}"
             )
         young, poisson, tau = (float(p) for p in params)
-        for attempt in range(MAX_RETRIES):
+
+        def draw() -> dict[str, np.ndarray]:
             inputs = sample_trajectory_inputs(rng)
             inputs["mesh_size"] *= mesh_scale
-            try:
-                sim = simulate_beam(young, poisson, tau, **inputs, steps_per_frame=steps)
-                break
-            except ConvergenceError:
-                # a rare history the solver cannot follow: draw another geometry and load
-                if attempt == MAX_RETRIES - 1:
-                    raise
-        pos = sim["mesh_pos"].astype(np.float64)
-        pc_pos, pc_type, pc_frames = observe_2d(
-            pos, [(sim["boundary"], 0)], list(CAMERAS), preset.n_points, every=2, rng=rng
+            return simulate_beam(young, poisson, tau, **inputs, steps_per_frame=steps)
+
+        # a rare history the solver cannot follow: another geometry and load are drawn
+        sim = retry(draw, ConvergenceError, MAX_RETRIES)
+        pos = sim["mesh_pos"].astype(np.float64).reshape(-1, 2)
+        box = (pos.min(axis=0) - SDF_MARGIN, pos.max(axis=0) + SDF_MARGIN)
+        return sensed_record(
+            sim,
+            [(sim["boundary"], 0)],
+            CAMERAS,
+            preset.n_points,
+            sim["boundary"],
+            preset.n_sdf_queries,
+            box,
+            NEAR_SIGMA,
+            rng,
         )
-        lo = pos.reshape(-1, 2).min(axis=0) - SDF_MARGIN
-        hi = pos.reshape(-1, 2).max(axis=0) + SDF_MARGIN
-        sdf_query, sdf_value = sdf_targets_2d(
-            pos, sim["boundary"], pc_frames, preset.n_sdf_queries, lo, hi, NEAR_SIGMA, rng
-        )
-        return {
-            "mesh_pos": sim["mesh_pos"],
-            "cells": sim["cells"],
-            "node_type": sim["node_type"],
-            "node_load": sim["node_load"],
-            "pc_pos": pc_pos,
-            "pc_type": pc_type,
-            "pc_frames": pc_frames,
-            "sdf_query": sdf_query,
-            "sdf_value": sdf_value,
-        }

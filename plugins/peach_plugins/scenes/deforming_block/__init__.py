@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from peach.data.retry import retry
 from peach.fem.solver import ConvergenceError
 from peach.interfaces import Scene, ScenePreset
-from peach.sensing import Camera2D, observe_2d, sdf_targets_2d
+from peach.sensing import Camera2D, sensed_record
 from peach_plugins.scenes.deforming_block.physics import simulate_block
 
 NU_RANGE = (-0.9, 0.49)
@@ -87,42 +88,27 @@ class DeformingBlock(Scene):
         self, params: np.ndarray, rng: np.random.Generator, preset: ScenePreset
     ) -> dict[str, np.ndarray]:
         opts = self.checked_options(preset)
-        for attempt in range(MAX_RETRIES):
-            try:
-                sim = simulate_block(
-                    float(params[0]),
-                    rng,
-                    n_frames=int(opts.get("n_frames", 52)),
-                    nx=int(opts.get("nx", 9)),
-                    ny=int(opts.get("ny", 9)),
-                )
-                break
-            except ConvergenceError:
-                # a rare initial condition the solver cannot follow: draw another one
-                if attempt == MAX_RETRIES - 1:
-                    raise
-        pos = sim["mesh_pos"].astype(np.float64)
-        bodies = [(sim["block_boundary"], 0), (sim["collider_boundary"], 1)]
-        pc_pos, pc_type, pc_frames = observe_2d(
-            pos, bodies, list(CAMERAS), preset.n_points, every=2, rng=rng
+        # a rare initial condition the solver cannot follow is drawn again
+        sim = retry(
+            lambda: simulate_block(
+                float(params[0]),
+                rng,
+                n_frames=int(opts.get("n_frames", 52)),
+                nx=int(opts.get("nx", 9)),
+                ny=int(opts.get("ny", 9)),
+            ),
+            ConvergenceError,
+            MAX_RETRIES,
         )
-        sdf_query, sdf_value = sdf_targets_2d(
-            pos,
+        bodies = [(sim["block_boundary"], 0), (sim["collider_boundary"], 1)]
+        return sensed_record(
+            sim,
+            bodies,
+            CAMERAS,
+            preset.n_points,
             sim["block_boundary"],
-            pc_frames,
             preset.n_sdf_queries,
-            SCENE_BOX[0],
-            SCENE_BOX[1],
+            SCENE_BOX,
             NEAR_SIGMA,
             rng,
         )
-        return {
-            "mesh_pos": sim["mesh_pos"],
-            "cells": sim["cells"],
-            "node_type": sim["node_type"],
-            "pc_pos": pc_pos,
-            "pc_type": pc_type,
-            "pc_frames": pc_frames,
-            "sdf_query": sdf_query,
-            "sdf_value": sdf_value,
-        }

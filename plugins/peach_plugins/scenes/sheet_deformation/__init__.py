@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from peach.data.retry import retry
 from peach.fem.solver import ConvergenceError
 from peach.interfaces import Scene, ScenePreset
-from peach.sensing import Camera3D, observe_3d, sdf_targets_3d
+from peach.sensing import Camera3D, sensed_record
 from peach_plugins.scenes.sheet_deformation.physics import simulate_sheet
 
 E_RANGE = (10.0e6, 500.0e6)  # Pa, sampled log-uniformly
@@ -72,46 +73,25 @@ class SheetDeformation(Scene):
     ) -> dict[str, np.ndarray]:
         opts = self.checked_options(preset)
         width, height = opts.get("camera_px", (160, 120))
-        for attempt in range(MAX_RETRIES):
-            try:
-                sim = simulate_sheet(
-                    float(params[0]),
-                    rng,
-                    n_frames=int(opts.get("n_frames", 50)),
-                    n=int(opts.get("n", 15)),
-                )
-                break
-            except ConvergenceError:
-                # a load case the solver cannot follow (not seen so far): draw another one
-                if attempt == MAX_RETRIES - 1:
-                    raise
-        pos = sim["mesh_pos"].astype(np.float64)
-        pc_pos, pc_type, pc_frames = observe_3d(
-            pos,
+        # a load case the solver cannot follow (not seen so far) is drawn again
+        sim = retry(
+            lambda: simulate_sheet(
+                float(params[0]),
+                rng,
+                n_frames=int(opts.get("n_frames", 50)),
+                n=int(opts.get("n", 15)),
+            ),
+            ConvergenceError,
+            MAX_RETRIES,
+        )
+        return sensed_record(
+            sim,
             [(sim["cells"], 0)],
             [camera(int(width), int(height))],
             preset.n_points,
-            every=2,
-            rng=rng,
-        )
-        sdf_query, sdf_value = sdf_targets_3d(
-            pos,
             sim["cells"],
-            pc_frames,
             preset.n_sdf_queries,
-            SCENE_BOX[0],
-            SCENE_BOX[1],
+            SCENE_BOX,
             NEAR_SIGMA,
             rng,
         )
-        return {
-            "mesh_pos": sim["mesh_pos"],
-            "cells": sim["cells"],
-            "node_type": sim["node_type"],
-            "pc_pos": pc_pos,
-            "pc_type": pc_type,
-            "pc_frames": pc_frames,
-            "sdf_query": sdf_query,
-            "sdf_value": sdf_value,
-            "node_load": sim["node_load"],
-        }

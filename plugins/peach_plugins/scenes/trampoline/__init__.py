@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from peach.data.retry import retry
 from peach.interfaces import Scene, ScenePreset
-from peach.sensing import Camera3D, observe_3d, sdf_targets_3d
+from peach.sensing import Camera3D, sensed_record
 from peach_plugins.scenes.trampoline.explicit import Unstable
 from peach_plugins.scenes.trampoline.physics import FRAME_DT, LEAD_FRAMES, simulate_trampoline
 
@@ -143,37 +144,23 @@ class Trampoline(Scene):
     ) -> dict[str, np.ndarray]:
         opts = _options(preset)
         young, thickness, g, tau, diameter, mass = (float(p) for p in params)
-        for attempt in range(MAX_RETRIES):
-            try:
-                sim = simulate_trampoline(young, thickness, g, tau, diameter, mass, rng, **opts)
-                break
-            except Unstable:
-                # not seen in testing (step halving sufficed): draw another drop from rng
-                if attempt == MAX_RETRIES - 1:
-                    raise
-        pos = sim["mesh_pos"].astype(np.float64)
-        bodies = [(sim["sheet_cells"], 0), (sim["ball_cells"], 1)]
-        pc_pos, pc_type, pc_frames = observe_3d(
-            pos, bodies, list(CAMERAS), preset.n_points, every=2, rng=rng
+        # not seen in testing (step halving sufficed): another drop is drawn from rng
+        sim = retry(
+            lambda: simulate_trampoline(young, thickness, g, tau, diameter, mass, rng, **opts),
+            Unstable,
+            MAX_RETRIES,
         )
-        # the sheet's nodes only: the SDF is that of the deformable sheet
-        sdf_query, sdf_value = sdf_targets_3d(
-            pos[:, : sim["n_sheet"]],
+        bodies = [(sim["sheet_cells"], 0), (sim["ball_cells"], 1)]
+        # the SDF is that of the deformable sheet, whose nodes come first
+        return sensed_record(
+            sim,
+            bodies,
+            CAMERAS,
+            preset.n_points,
             sim["sheet_cells"],
-            pc_frames,
             preset.n_sdf_queries,
-            SCENE_BOX[0],
-            SCENE_BOX[1],
+            SCENE_BOX,
             NEAR_SIGMA,
             rng,
+            sdf_nodes=int(sim["n_sheet"]),
         )
-        return {
-            "mesh_pos": sim["mesh_pos"],
-            "cells": sim["cells"],
-            "node_type": sim["node_type"],
-            "pc_pos": pc_pos,
-            "pc_type": pc_type,
-            "pc_frames": pc_frames,
-            "sdf_query": sdf_query,
-            "sdf_value": sdf_value,
-        }

@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
+from peach.sensing.sdf3d import closest_point_barycentric
+
 
 def ball_mesh(radius: float, subdivisions: int = 2) -> tuple[np.ndarray, np.ndarray]:
     """Icosphere about the origin: ``offsets [V, 3]`` (m) and outward ``faces [F, 3]``.
@@ -29,33 +31,12 @@ def ball_mesh(radius: float, subdivisions: int = 2) -> tuple[np.ndarray, np.ndar
 def closest_points(tri: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Closest points of triangles ``tri [K, 3, 3]`` to the point ``p [3]``.
 
-    Returns the points ``[K, 3]`` and their barycentric weights ``[K, 3]``: the projection
-    onto the plane when it falls inside the triangle, else the nearest of the three edges'
-    closest points.
+    Returns the points ``[K, 3]`` and their barycentric weights ``[K, 3]`` (the contact
+    impulses are spread over the triangle's nodes with them).
     """
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    e1, e2, r = b - a, c - a, p - a
-    d11, d12, d22 = (e1 * e1).sum(1), (e1 * e2).sum(1), (e2 * e2).sum(1)
-    r1, r2 = (r * e1).sum(1), (r * e2).sum(1)
-    det = np.maximum(d11 * d22 - d12 * d12, 1e-300)
-    v = (d22 * r1 - d12 * r2) / det
-    w = (d11 * r2 - d12 * r1) / det
+    v, w, _ = closest_point_barycentric(p, a, b, c)
     bary = np.stack([1 - v - w, v, w], axis=1)
-    inside = (bary >= 0).all(axis=1)
-    # edges (a, b), (b, c), (c, a): parameter s along each, clamped to [0, 1]
-    starts, ends = tri, np.roll(tri, -1, axis=1)  # [K, 3 edges, 3]
-    seg = ends - starts
-    s = np.clip(
-        ((p - starts) * seg).sum(2) / np.maximum((seg * seg).sum(2), 1e-300), 0.0, 1.0
-    )  # [K, 3]
-    pts = starts + s[..., None] * seg
-    best = np.argmin(((pts - p) ** 2).sum(2), axis=1)
-    k = np.arange(len(tri))
-    sb = s[k, best]
-    eb = np.zeros((len(tri), 3))
-    eb[k, best] = 1 - sb
-    eb[k, (best + 1) % 3] += sb
-    bary = np.where(inside[:, None], bary, eb)
     return np.einsum("ka,kai->ki", bary, tri), bary
 
 
