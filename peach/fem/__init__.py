@@ -1,7 +1,7 @@
 """Small vectorised finite-element core: P1 triangles in 2D, neo-Hookean plane stress,
 penalty contact with a rigid circle, fixed-pattern assembly and banded Newton solves."""
 
-from .assembly import Assembler, element_dofs
+from .assembly import Assembler
 from .bending import (
     clamped_bending_matrix,
     cotan_laplacian,
@@ -15,7 +15,7 @@ from .neohookean import NeoHookean, lame_plane_stress, shape_gradients
 from .p2 import edge_load_p1, edge_load_p2, p2_boundary_edges, p2_mesh, p2_shape, quadrature
 from .sheet import SheetProblem, SquareSheet, square_sheet
 from .solver import BandedCholesky, ConvergenceError, IndentationProblem, NewtonResult, newton
-from .sparse_pattern import FixedPattern, element_pairs
+from .sparse_pattern import FixedPattern, element_dofs, element_pairs
 from .svk import StVenantKirchhoffP2, plane_stress_matrix
 from .viscoelastic import KelvinVoigtP2
 

@@ -1,9 +1,10 @@
 """A fixed CSR pattern on the free DOFs of any number of DOFs per node.
 
-Like :class:`peach.fem.assembly.Assembler` (which is 2D), but the pattern is the union of
-arbitrary sources: element connectivities with ``dim`` DOFs per node and explicit DOF pairs
-(e.g. a bending operator that couples nodes two rings apart). Fixed DOFs are eliminated by
-reduction: their rows and columns are scattered into a dump slot and dropped.
+The pattern is the union of arbitrary sources: element connectivities with ``dim`` DOFs per
+node and explicit DOF pairs (e.g. a bending operator that couples nodes two rings apart).
+Fixed DOFs are eliminated by reduction: their rows and columns are scattered into a dump
+slot and dropped, so the assembled system lives on free DOFs only and its pattern is built
+once. :class:`peach.fem.assembly.Assembler` is the 2D-element special case.
 """
 
 from __future__ import annotations
@@ -11,7 +12,11 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from .assembly import element_dofs
+
+def element_dofs(conn: np.ndarray, dim: int = 2) -> np.ndarray:
+    """Global DOFs ``[M, dim * k]`` of connectivity ``[M, k]`` (node-major, component-minor)."""
+    conn = np.asarray(conn)
+    return (dim * conn[:, :, None] + np.arange(dim)).reshape(conn.shape[0], -1)
 
 
 def element_pairs(conn: np.ndarray, dim: int) -> tuple[np.ndarray, np.ndarray]:
@@ -35,6 +40,7 @@ class FixedPattern:
         self.n_dofs = self.free.size
         self.free_dofs = np.flatnonzero(self.free)
         self.n_free = self.free_dofs.size
+        # full DOF -> free index; fixed DOFs go to the dump slot n_free
         self.dof_map = np.full(self.n_dofs, self.n_free, dtype=np.int64)
         self.dof_map[self.free_dofs] = np.arange(self.n_free)
         keys = []
@@ -76,8 +82,8 @@ class FixedPattern:
         """The matrix with CSR ``data`` on the fixed pattern."""
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n_free, self.n_free))
 
-    def expand(self, u_free: np.ndarray) -> np.ndarray:
-        """Full DOF vector ``[n_dofs]`` from free values (fixed DOFs zero)."""
-        u = np.zeros(self.n_dofs)
+    def expand(self, u_free: np.ndarray, u_fixed: np.ndarray | None = None) -> np.ndarray:
+        """Full DOF vector ``[n_dofs]`` from free values (fixed values default to zero)."""
+        u = np.zeros(self.n_dofs) if u_fixed is None else np.array(u_fixed, dtype=np.float64)
         u[self.free_dofs] = u_free
         return u
