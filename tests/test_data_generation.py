@@ -79,8 +79,8 @@ def test_interrupt_resume_and_jobs_independence(tiny_data, tmp_path):
     # lands. Such a race says nothing about interruption, so it is retried on a fresh dir.
     for _attempt in range(3):
         shutil.rmtree(d, ignore_errors=True)
-        # default SIGINT in the child: an in-process generation earlier in the session may
-        # have left SIGINT ignored in this process, and children inherit that
+        # default SIGINT in the child: a test run started in the background by a
+        # non-interactive shell (as CI may do) has SIGINT ignored, and children inherit that
         p = subprocess.Popen(
             cmd,
             stdout=subprocess.PIPE,
