@@ -596,6 +596,14 @@ def test_qualitative_one_scene_file_name_and_loader(qual, tmp_path):
     assert "pred has shape" in load_qualitative(tmp_path / "bad.npz")
     np.savez(tmp_path / "obj.npz", **{**z, "task": np.array([None], dtype=object)})
     assert "Python objects" in load_qualitative(tmp_path / "obj.npz")
+    # C comes from n_context where stored (runs keep one context cloud), else the clouds
+    np.savez(tmp_path / "all.npz", **z)
+    assert load_qualitative(tmp_path / "all.npz").n_context == 3
+    one = {**z, "context_pc": z["context_pc"][:1], "context_pc_type": z["context_pc_type"][:1]}
+    np.savez(tmp_path / "one.npz", **one, n_context=np.int64(8))
+    assert load_qualitative(tmp_path / "one.npz").n_context == 8
+    np.savez(tmp_path / "few.npz", **z, n_context=np.int64(2))
+    assert "n_context is 2, fewer than the 3" in load_qualitative(tmp_path / "few.npz")
     # a later report with no qualitative.npz removes the figure and says why
     (root / "p" / "qualitative.npz").unlink()
     rep = build_report([root], tmp_path / "out")

@@ -98,8 +98,11 @@ def test_qualitative_sample_is_the_model_rollout(tiny_data, tiny_run):
     np.testing.assert_array_equal(z["cells"], rec["cells"])
     np.testing.assert_array_equal(z["node_type"], rec["node_type"])
     K, P = ctx[0]["pc_type"].shape
-    assert z["context_pc"].shape == (2, K, P, D) and z["context_pc_type"].shape == (2, K, P)
-    np.testing.assert_array_equal(z["context_pc"][1], ctx[1]["pc_pos"])
+    # the first context trajectory's clouds only (the panel draws one), and C itself
+    assert z["context_pc"].shape == (1, K, P, D) and z["context_pc_type"].shape == (1, K, P)
+    np.testing.assert_array_equal(z["context_pc"][0], ctx[0]["pc_pos"])
+    np.testing.assert_array_equal(z["context_pc_type"][0], ctx[0]["pc_type"])
+    assert int(z["n_context"]) == 2
     np.testing.assert_array_equal(z["context_frames"], ctx[0]["pc_frames"])
     assert str(z["consumes"]) == "points"
 

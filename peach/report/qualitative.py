@@ -1,10 +1,11 @@
 """Read a run's ``qualitative.npz`` (one test rollout) for the report's qualitative panel.
 
 ``qualitative.npz`` (written by ``peach.training.run``, see docs/training.md) holds, in world
-units: ``truth`` and ``pred`` [T, N, D], ``cells`` [F, 3], ``node_type`` [N], the context
-clouds ``context_pc`` [C, K, P, D] and ``context_pc_type`` [C, K, P], ``context_frames`` [K],
-the ``task`` and ``target`` indices and, when present, ``pos_mean`` [D] / ``pos_scale`` (the
-position normalisation) and ``consumes`` (what the encoder reads).
+units: ``truth`` and ``pred`` [T, N, D], ``cells`` [F, 3], ``node_type`` [N], context clouds
+``context_pc`` [C', K, P, D] and ``context_pc_type`` [C', K, P] (runs now store the first
+context trajectory only, C' = 1; earlier ones all C), ``context_frames`` [K], the ``task``
+and ``target`` indices and, when present, ``n_context`` (C), ``pos_mean`` [D] /
+``pos_scale`` (the position normalisation) and ``consumes`` (what the encoder reads).
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ REQUIRED = (
     "task",
     "target",
 )
-OPTIONAL = ("pos_mean", "pos_scale", "consumes")
+OPTIONAL = ("n_context", "pos_mean", "pos_scale", "consumes")
 N_FRAMES = 6  # columns of mesh frames in the panel
 
 
@@ -37,13 +38,14 @@ class Qualitative:
     pred: np.ndarray  # [T, N, D] world units
     cells: np.ndarray  # [F, 3]
     node_type: np.ndarray  # [N]
-    context_pc: np.ndarray  # [C, K, P, D]
-    context_pc_type: np.ndarray  # [C, K, P]
+    context_pc: np.ndarray  # [C', K, P, D]
+    context_pc_type: np.ndarray  # [C', K, P]
     context_frames: np.ndarray  # [K]
     task: int
     target: int
     pos_scale: float | None = None  # world units per normalised unit
     consumes: str | None = None
+    context_size: int | None = None  # C, where the file says (else the clouds stored)
 
     @property
     def dim(self) -> int:
@@ -55,7 +57,7 @@ class Qualitative:
 
     @property
     def n_context(self) -> int:
-        return int(self.context_pc.shape[0])
+        return self.context_size or int(self.context_pc.shape[0])
 
     @property
     def predicted(self) -> np.ndarray:
@@ -128,8 +130,16 @@ def load_qualitative(path: Path) -> Qualitative | str:
         if scale is not None and not (math.isfinite(scale) and scale > 0):
             scale = None
     consumes = str(a["consumes"].reshape(-1)[0]) if a.get("consumes") is not None else None
+    n_ctx = None
+    if "n_context" in a:
+        try:
+            n_ctx = int(a["n_context"].reshape(-1)[0])
+        except (TypeError, ValueError, IndexError):
+            return "n_context must be one integer"
+        if n_ctx < pc.shape[0]:
+            return f"n_context is {n_ctx}, fewer than the {pc.shape[0]} context clouds stored"
     return Qualitative(
-        truth, pred, cells, node_type, pc, pc_type, frames, task, target, scale, consumes
+        truth, pred, cells, node_type, pc, pc_type, frames, task, target, scale, consumes, n_ctx
     )
 
 

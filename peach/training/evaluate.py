@@ -199,10 +199,11 @@ def qualitative_sample(model: PeachModule, dataset: EpisodeDataset, n_context: i
     """One test rollout for the report's qualitative panel, in world units (plain arrays).
 
     The first evaluation episode at C = ``n_context`` (task 0, its first target): ``truth``
-    and ``pred`` [T, N, D], ``cells`` [F, 3], ``node_type`` [N], the context clouds
-    ``context_pc`` [C, K, P, D] and ``context_pc_type`` [C, K, P] (data: saved whatever the
-    encoder reads), ``context_frames`` [K] (mesh frames observed in the first context
-    trajectory), ``task``, ``target``, the position normalisation ``pos_mean`` [D] and
+    and ``pred`` [T, N, D], ``cells`` [F, 3], ``node_type`` [N], the first context
+    trajectory's clouds ``context_pc`` [1, K, P, D] and ``context_pc_type`` [1, K, P] (data:
+    saved whatever the encoder reads; the panel draws one, so the other C - 1 are not
+    stored), ``context_frames`` [K] (the mesh frames they observe), ``n_context`` (C),
+    ``task``, ``target``, the position normalisation ``pos_mean`` [D] and
     ``pos_scale`` (to compare errors with metrics.json) and ``consumes`` (what the encoder
     reads: "points", "mesh", "params" or "none").
     """
@@ -215,15 +216,16 @@ def qualitative_sample(model: PeachModule, dataset: EpisodeDataset, n_context: i
     pred = model.simulator.rollout(batch.target, latent)[0].double().cpu().numpy()
     mean, scale = np.asarray(stats.pos_mean, dtype=np.float64), float(stats.pos_scale)
     rec = store.traj(ep.task, ep.target)
-    ctx = [store.traj(ep.task, j) for j in ep.context]
+    first = store.traj(ep.task, ep.context[0])
     return {
         "truth": np.asarray(rec["mesh_pos"], dtype=np.float32),
         "pred": (pred * scale + mean).astype(np.float32),
         "cells": np.asarray(rec["cells"], dtype=np.int64),
         "node_type": np.asarray(rec["node_type"], dtype=np.int64),
-        "context_pc": np.stack([r["pc_pos"] for r in ctx]).astype(np.float32),
-        "context_pc_type": np.stack([r["pc_type"] for r in ctx]).astype(np.int64),
-        "context_frames": np.asarray(ctx[0]["pc_frames"], dtype=np.int64),
+        "context_pc": np.asarray(first["pc_pos"], dtype=np.float32)[None],
+        "context_pc_type": np.asarray(first["pc_type"], dtype=np.int64)[None],
+        "context_frames": np.asarray(first["pc_frames"], dtype=np.int64),
+        "n_context": np.int64(len(ep.context)),
         "task": np.int64(ep.task),
         "target": np.int64(ep.target),
         "pos_mean": mean,
