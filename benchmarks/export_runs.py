@@ -1,20 +1,39 @@
 """Copy the small result files of finished runs into the repository (no checkpoints).
 
-    python benchmarks/export_runs.py <runs root> <dest> [--name-from experiment]
+    python benchmarks/export_runs.py <runs root> <dest>
+    python benchmarks/export_runs.py --slim <dir>
 
 For every ``metrics.json`` under ``<runs root>``, copies it with ``config.yaml`` (Hydra's
 resolved config, from the run directory or its ``.hydra/``), ``latents.npz`` and
 ``qualitative.npz`` when present, to ``<dest>/<path of the run relative to the root>/``,
-so that ``peach-report <dest>`` rebuilds every report on any machine.
+so that ``peach-report <dest>`` rebuilds every report on any machine. A ``qualitative.npz``
+that holds all C context clouds (runs made before it kept one) is copied with the first
+cloud and ``n_context`` only, compressed: the report draws one. ``--slim`` does that in
+place for every ``qualitative.npz`` under ``<dir>``.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 from pathlib import Path
 
+import numpy as np
+
 FILES = ("metrics.json", "config.yaml", "latents.npz", "qualitative.npz")
+
+
+def slim_qualitative(src: Path, dst: Path) -> None:
+    """Write ``src`` to ``dst`` keeping only the first context trajectory's clouds."""
+    with np.load(src, allow_pickle=False) as z:
+        a = {k: z[k] for k in z.files}
+    if "n_context" not in a and a["context_pc"].shape[0] > 1:
+        a["n_context"] = np.int64(a["context_pc"].shape[0])
+        a["context_pc"], a["context_pc_type"] = a["context_pc"][:1], a["context_pc_type"][:1]
+    tmp = dst.with_name(dst.name + ".tmp.npz")
+    np.savez_compressed(tmp, **a)
+    os.replace(tmp, dst)
 
 
 def export(root: Path, dest: Path) -> list[Path]:
@@ -27,7 +46,11 @@ def export(root: Path, dest: Path) -> list[Path]:
             src = run / name
             if not src.exists() and name == "config.yaml":
                 src = run / ".hydra" / "config.yaml"
-            if src.exists():
+            if not src.exists():
+                continue
+            if name == "qualitative.npz":
+                slim_qualitative(src, target / name)
+            else:
                 shutil.copy2(src, target / name)
         out.append(target)
     return out
@@ -36,10 +59,19 @@ def export(root: Path, dest: Path) -> list[Path]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", type=Path)
-    ap.add_argument("dest", type=Path)
+    ap.add_argument("dest", type=Path, nargs="?")
+    ap.add_argument("--slim", action="store_true", help="slim qualitative.npz under root in place")
     a = ap.parse_args()
     if not a.root.is_dir():
         raise SystemExit(f"{a.root}: not a directory")
+    if a.slim:
+        files = sorted(a.root.rglob("qualitative.npz"))
+        for f in files:
+            slim_qualitative(f, f)
+        print(f"slimmed {len(files)} qualitative.npz under {a.root}")
+        return
+    if a.dest is None:
+        raise SystemExit("give a destination directory (or --slim)")
     done = export(a.root, a.dest)
     print(f"exported {len(done)} runs to {a.dest}")
 
