@@ -173,7 +173,8 @@ def test_no_context_method(tiny_data, tmp_path):
     assert m["test"]["param_mse"] is None
     z = np.load(tmp_path / "qualitative.npz", allow_pickle=False)  # no latent, still a sample
     assert str(z["consumes"]) == "none" and z["pred"].shape == z["truth"].shape
-    assert z["context_pc"].shape[0] == 2 and np.isfinite(z["context_pc"]).all()
+    assert z["context_pc"].shape[0] == 1 and int(z["n_context"]) == 2  # one cloud kept, C = 2
+    assert np.isfinite(z["context_pc"]).all()
     assert not (tmp_path / "latents.npz").exists()
 
 
