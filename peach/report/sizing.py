@@ -128,6 +128,10 @@ def table(choices: dict[str, SizingChoice]) -> str:
     return "\n".join(lines)
 
 
+def _count_label(n: float, _pos: int | None = None) -> str:
+    return f"{n / 1e6:.1f}M" if n >= 1e6 else f"{n / 1e3:.0f}k" if n >= 1e3 else f"{n:.0f}"
+
+
 def plot(path: Path, choices: dict[str, SizingChoice]) -> None:
     """MSE against parameter count per scene: one line per training budget (the scene's
     deciding budget solid with its tolerance band, shorter ones faded), picks starred."""
@@ -135,6 +139,7 @@ def plot(path: Path, choices: dict[str, SizingChoice]) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     n = len(choices)
     fig, axes = plt.subplots(1, n, figsize=(4.4 * n, 3.6), squeeze=False)
@@ -186,8 +191,13 @@ def plot(path: Path, choices: dict[str, SizingChoice]) -> None:
         ax.set_xlabel("parameters (encoder + simulator + aux)")
         ax.set_ylabel("full-rollout MSE")
         ax.set_title(scene_label(ch.scene), fontsize=10)
+        # ticks at the sizes themselves: a few sizes rarely span a full decade
+        ticks = sorted({r.n_params for cur in [ch, *ch.others] for r in cur.rows})
+        ax.xaxis.set_major_locator(matplotlib.ticker.FixedLocator(ticks))
+        ax.xaxis.set_major_formatter(matplotlib.ticker.FuncFormatter(_count_label))
+        ax.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         ax.grid(which="major", alpha=0.3)
-        ax.legend(fontsize=7, loc="upper right")
+        ax.legend(fontsize=7, loc="best")
     fig.tight_layout()
     fig.savefig(path, dpi=130)
     plt.close(fig)
