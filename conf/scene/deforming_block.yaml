@@ -4,7 +4,8 @@ dim: 2
 mgn_noise: 7.0e-4     # MeshGraphNets training noise (normalised coordinates; paper: 7e-4)
 collider_radius: 1.0  # collider-object graph edges: within this many median edge lengths
 
-# Model sizes per preset: no bigger than the scene needs (docs/results/deforming_block_demo.md).
+# Model sizes per preset: no bigger than the scene needs. small = size s, the sizing rule's
+# choice after 2,000 steps (docs/results/cpu_experiments.md, "Sizing").
 sizes:
   tiny:
     latent_dim: 16
