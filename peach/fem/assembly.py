@@ -10,7 +10,7 @@ import numpy as np
 
 from .sparse_pattern import FixedPattern, element_dofs, element_pairs
 
-__all__ = ["Assembler", "element_dofs"]
+__all__ = ["Assembler"]
 
 
 class Assembler(FixedPattern):

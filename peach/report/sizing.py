@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from peach.report.groups import Group, Stat
@@ -84,8 +84,7 @@ def sizing_choices(
     for scene, chs in by_scene.items():
         chs.sort(key=lambda c: (-(c.steps if c.steps is not None else -1), -len(c.rows)))
         first, *rest = chs
-        first.others.extend(rest)
-        out[scene] = first
+        out[scene] = replace(first, others=rest)
     return out
 
 
