@@ -64,7 +64,7 @@ def main() -> None:
         if store is None:
             store = TaskStore(split_path(a.data_dir, a.scene, cfg.preset.data, "train"))
             stats = compute_stats(store)
-        spec = model_spec(cfg, store)
+        spec = model_spec(cfg, store, stats)
         torch.manual_seed(0)
         model = PeachModule(
             model_config(cfg),

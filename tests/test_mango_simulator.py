@@ -297,3 +297,22 @@ def test_overfits_one_batch():
         losses.append(loss.item())
     assert losses[-1] < losses[0] / 50
     assert losses[-1] < stay / 50
+
+
+def test_output_scale_scales_the_displacement():
+    """The decoded displacement is multiplied by output_scale (None: spec.disp_scale)."""
+    target = make_target(make_spec())
+    latent = latent_for()
+    x0 = target.mesh_pos[:, :1]
+    free = (target.node_type == 0)[:, None, :, None] & target.node_mask[:, None, :, None]
+    disp = {}
+    for scale in (1.0, 0.25):
+        spec = replace(make_spec(), disp_scale=scale)
+        with torch.no_grad():
+            disp[scale] = (make_sim(spec, output_scale=None).rollout(target, latent) - x0) * free
+    torch.testing.assert_close(disp[0.25], 0.25 * disp[1.0])
+    assert disp[1.0].abs().max() > 0
+    assert make_sim(replace(make_spec(), disp_scale=0.25)).output_scale == 1.0  # the default
+    assert make_sim(make_spec(), output_scale=0.25).output_scale == 0.25
+    with pytest.raises(ValueError, match="output_scale"):
+        make_sim(make_spec(), output_scale=0.0)

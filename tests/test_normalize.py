@@ -39,3 +39,21 @@ def test_cache_is_bounded(tiny_data):
     )
     compute_stats(store)  # streams without filling the cache further
     assert store._cached_bytes <= 2.5 * one + one
+
+
+def test_disp_scale_is_rms_displacement_of_predicted_nodes(tiny_data):
+    store = TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5")
+    stats = compute_stats(store)
+    sq, n = 0.0, 0
+    for i in range(store.n_tasks):
+        for j in range(store.n_traj(i)):
+            rec = store.traj(i, j)
+            x = stats.pos(rec["mesh_pos"]).astype(np.float64)
+            free = rec["node_type"] == 0  # the block has no rigid bodies
+            d = x[:, free] - x[:1, free]
+            sq, n = sq + (d**2).sum(), n + d.size
+    assert stats.disp_scale == pytest.approx(np.sqrt(sq / n), rel=1e-4)
+    assert 0 < stats.disp_scale < 1
+    # stats saved before the field existed (old checkpoints) load with the neutral scale
+    old = {k: v for k, v in stats.to_dict().items() if k != "disp_scale"}
+    assert Stats.from_dict(old).disp_scale == 1.0

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,6 +16,7 @@ import pytest
 from peach.cli.report import main as cli_main
 from peach.report import build_report, pareto_front
 from peach.report.collect import collect
+from peach.report.groups import group_runs
 from peach.report.latents import load_latents, pca2
 from peach.report.qualitative import frame_indices, load_qualitative
 from peach.report.style import FALLBACK_COLORS, METHOD_COLORS, method_color
@@ -612,3 +614,22 @@ def test_qualitative_one_scene_file_name_and_loader(qual, tmp_path):
         "Qualitative: not written — no run has a qualitative.npz"
         in (tmp_path / "out" / "index.md").read_text()
     )
+
+
+def test_runs_differing_in_another_setting_are_not_averaged(tmp_path):
+    """Two seeds at lr 1e-3 are one group; a run at lr 3e-3 is its own, named by the setting."""
+    for name, seed, lr, mse in (("a", 0, 1e-3, 1e-3), ("b", 1, 1e-3, 3e-3), ("c", 0, 3e-3, 9e-3)):
+        d = tmp_path / name
+        _write_run(d, "scene_a", "peach", "both", seed, mse, SPEED["peach"])
+        with (d / "config.yaml").open("a") as f:  # lr differs; jobs is bookkeeping
+            f.write(f"trainer:\n  lr: {lr}\n  progress: false\njobs: {seed + 1}\n")
+    groups = group_runs(collect([tmp_path]).runs)
+    by = {g.key.variant: g for g in groups}
+    assert sorted(by) == ["trainer.lr=0.001", "trainer.lr=0.003"]
+    assert by["trainer.lr=0.001"].seeds == [0, 1]
+    assert by["trainer.lr=0.001"].mse().mean == pytest.approx(2e-3)
+    assert by["trainer.lr=0.003"].n == 1 and "trainer.lr=0.003" in by["trainer.lr=0.003"].label()
+    # without the differing run the two seeds carry no variant label
+    shutil.rmtree(tmp_path / "c")
+    (g,) = group_runs(collect([tmp_path]).runs)
+    assert g.key.variant == "" and g.n == 2

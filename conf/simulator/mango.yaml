@@ -5,3 +5,4 @@ hparams:
   n_blocks: ${sizes.simulator_blocks}
   kernel_size: 7
   time_dim: 32
+  output_scale: 1.0   # null: the training split's RMS displacement (ModelSpec.disp_scale)

@@ -6,13 +6,18 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+PREDICTED_TYPES = (0, 3)  # free and rigid-body nodes; clamped (1) and scripted (2) are known
+
 
 @dataclass
 class Stats:
     """Positions: x_n = (x - pos_mean) / pos_scale (one scale keeps shapes and distances
     isotropic, so point clouds, meshes and SDF values share units).  Parameters map
     [param_min, param_max] of the training split to [-1, 1], in log space for the parameters
-    flagged in ``param_log`` (those a scene samples log-uniformly).  Loads: f / load_scale."""
+    flagged in ``param_log`` (those a scene samples log-uniformly).  Loads: f / load_scale.
+    ``disp_scale`` is the RMS displacement from the initial state of the predicted nodes (free
+    and rigid; not clamped or scripted) in normalised units, the natural output scale of a
+    simulator that predicts displacements."""
 
     pos_mean: list[float]
     pos_scale: float
@@ -20,6 +25,7 @@ class Stats:
     param_max: list[float]
     load_scale: float = 1.0
     param_log: list[bool] | None = None  # per parameter; None: all linear
+    disp_scale: float = 1.0  # stats saved before it existed load as 1.0
 
     def pos(self, x: np.ndarray) -> np.ndarray:
         return ((x - np.asarray(self.pos_mean)) / self.pos_scale).astype(np.float32)
@@ -51,6 +57,7 @@ def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
 
     ``log_params``: names of parameters normalised in log space (``Scene.log_params``)."""
     n, s, s2, load2, nload = 0, 0.0, 0.0, 0.0, 0
+    disp2, ndisp = 0.0, 0
     params = []
     for i in range(store.n_tasks):
         params.append(store.params(i))
@@ -60,6 +67,10 @@ def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
             n += x.shape[0]
             s = s + x.sum(0)
             s2 = s2 + (x**2).sum(0)
+            moving = np.isin(rec["node_type"], PREDICTED_TYPES)
+            d = rec["mesh_pos"][:, moving].astype(np.float64) - rec["mesh_pos"][:1, moving]
+            disp2 += float((d**2).sum())
+            ndisp += d.size
             if "node_load" in rec:
                 load2 += float((rec["node_load"].astype(np.float64) ** 2).sum())
                 nload += rec["node_load"].size
@@ -73,11 +84,14 @@ def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
     if (p[:, [names.index(n) for n in log_params]] <= 0).any():
         raise ValueError(f"{store.path}: log-scaled parameters {list(log_params)} must be > 0")
     load_scale = float(np.sqrt(load2 / nload)) if nload and load2 > 0 else 1.0
+    pos_scale = float(np.sqrt(var.mean()))
+    disp_scale = float(np.sqrt(disp2 / ndisp)) / pos_scale if ndisp and disp2 > 0 else 1.0
     return Stats(
         pos_mean=mean.tolist(),
-        pos_scale=float(np.sqrt(var.mean())),
+        pos_scale=pos_scale,
         param_min=p.min(0).tolist(),
         param_max=p.max(0).tolist(),
         load_scale=load_scale,
         param_log=[n in log_params for n in names] if log_params else None,
+        disp_scale=disp_scale,
     )

@@ -15,3 +15,4 @@ class ModelSpec:
     latent_dim: int = 128  # size d of the material latent r
     n_node_types: int = 4
     has_load: bool = False  # whether targets carry node_load
+    disp_scale: float = 1.0  # RMS displacement from x0 of predicted nodes (Stats.disp_scale)

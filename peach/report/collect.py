@@ -9,13 +9,16 @@ The run's resolved Hydra config supplies what ``metrics.json`` does not hold (mo
 augmentation on/off, experiment name). It is ``config.yaml`` (or ``.hydra/config.yaml``) next to
 a ``metrics.json``, and ``<prefix>config.yaml`` next to a ``<prefix>metrics.json``. Without a
 config the model size falls back to the preset name in the metrics and augmentation to "n/a".
+Runs that agree on everything the group key names but whose configs differ in another
+setting (a learning rate, a kernel size) are told apart by ``variant`` rather than averaged.
 """
 
 from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from collections import defaultdict
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import yaml
@@ -25,6 +28,22 @@ from peach.errors import PeachError
 METRICS_SUFFIX = "metrics.json"
 LATENTS_SUFFIX = "latents.npz"
 QUALITATIVE_SUFFIX = "qualitative.npz"
+
+# Config keys (and key prefixes) that never make two runs different experiments: the seed,
+# where things run and are written, and how they are logged.
+BOOKKEEPING_KEYS = (
+    "seed",
+    "jobs",
+    "data_jobs",
+    "num_threads",
+    "data_dir",
+    "skip_existing",
+    "ckpt_path",
+    "experiment_name",
+    "hydra",
+    "logger",
+    "trainer.progress",
+)
 
 
 class ReportInputError(PeachError):
@@ -45,6 +64,7 @@ class GroupKey:
     augment: bool | None
     size: str
     steps: int | None = None
+    variant: str = ""  # other config settings that differ between otherwise equal runs
 
     def sort_key(self) -> tuple:
         return (
@@ -55,6 +75,7 @@ class GroupKey:
             self.size,
             self.steps is None,
             self.steps or 0,
+            self.variant,
         )
 
 
@@ -93,6 +114,7 @@ class Run:
     latents_path: Path | None = None
     steps: int | None = None  # optimiser steps trained
     qualitative_path: Path | None = None
+    variant: str = ""  # set by ``collect``, see ``assign_variants``
 
     @property
     def run_dir(self) -> Path:
@@ -100,7 +122,9 @@ class Run:
 
     @property
     def key(self) -> GroupKey:
-        return GroupKey(self.scene, self.method, self.aux, self.augment, self.size, self.steps)
+        return GroupKey(
+            self.scene, self.method, self.aux, self.augment, self.size, self.steps, self.variant
+        )
 
     @property
     def inference_ms(self) -> float | None:
@@ -159,6 +183,60 @@ def collect(paths) -> Collection:
     for f in find_metrics_files(paths):
         result = load_run(f, out.warnings)
         (out.runs if isinstance(result, Run) else out.skipped).append(result)
+    out.runs = assign_variants(out.runs)
+    return out
+
+
+def _flat(d: dict, prefix: str = "") -> dict[str, object]:
+    out: dict[str, object] = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(_flat(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def _bookkeeping(key: str) -> bool:
+    return any(key == b or key.startswith(b + ".") for b in BOOKKEEPING_KEYS)
+
+
+def _flat_config(run: Run) -> dict[str, object] | None:
+    if run.config_path is None:
+        return None
+    try:
+        cfg = yaml.safe_load(run.config_path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return None
+    return _flat(cfg) if isinstance(cfg, dict) else None
+
+
+def assign_variants(runs: list[Run]) -> list[Run]:
+    """Runs with one group key whose configs differ in a setting other than the seed and
+    bookkeeping (``BOOKKEEPING_KEYS``) get ``variant = "key=value, ..."`` naming those settings,
+    so that they are not averaged as seeds.  Keys missing from a config (written by an older
+    version) are not compared; a run without a readable config becomes "config unknown"."""
+    by: dict[GroupKey, list[int]] = defaultdict(list)
+    for i, r in enumerate(runs):
+        by[r.key].append(i)
+    out = list(runs)
+    for idx in by.values():
+        if len(idx) < 2:
+            continue
+        flats = [_flat_config(runs[i]) for i in idx]
+        known = [f for f in flats if f is not None]
+        if len(known) < 2:
+            continue
+        common = set.intersection(*(set(f) for f in known))
+        differ = sorted(
+            k for k in common if not _bookkeeping(k) and len({repr(f[k]) for f in known}) > 1
+        )
+        if not differ:
+            continue
+        for i, f in zip(idx, flats, strict=True):
+            label = "config unknown" if f is None else ", ".join(f"{k}={f[k]}" for k in differ)
+            out[i] = replace(runs[i], variant=label)
     return out
 
 

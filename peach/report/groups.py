@@ -149,12 +149,13 @@ class Group:
 
     @property
     def size_text(self) -> str:
-        """The model size label, plus the training steps where they tell groups apart
-        (``enc64-sim48x8, 4000 steps``)."""
-        if not self.show_steps:
-            return self.key.size
-        steps = "?" if self.key.steps is None else str(self.key.steps)
-        return f"{self.key.size}, {steps} steps"
+        """The model size label, plus the training steps where they tell groups apart and any
+        other differing settings (``enc64-sim48x8, 4000 steps, trainer.lr=0.003``)."""
+        text = self.key.size
+        if self.show_steps:
+            steps = "?" if self.key.steps is None else str(self.key.steps)
+            text = f"{text}, {steps} steps"
+        return f"{text}, {self.key.variant}" if self.key.variant else text
 
     def label(self) -> str:
         from peach.report.style import augment_label
@@ -177,7 +178,7 @@ def group_runs(runs) -> list[Group]:
 
 
 def _but_steps(k: GroupKey) -> tuple:
-    return (k.scene, k.method, k.aux, k.augment, k.size)
+    return (k.scene, k.method, k.aux, k.augment, k.size, k.variant)
 
 
 def preference(g: Group, size_votes: dict | None = None, steps_votes: dict | None = None) -> tuple:

@@ -14,7 +14,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from peach.data.dataset import EpisodeDataset, EpisodeSampler, TaskStore, collate, eval_episodes
 from peach.data.format import split_path
-from peach.data.normalize import compute_stats
+from peach.data.normalize import Stats, compute_stats
 from peach.errors import ConfigError
 from peach.interfaces import ModelSpec
 from peach.registry import SCENES
@@ -69,7 +69,7 @@ def _log_params(scene: str) -> tuple[str, ...]:
     return tuple(getattr(SCENES.get(scene), "log_params", ())) if scene in SCENES else ()
 
 
-def model_spec(cfg: DictConfig, store: TaskStore) -> ModelSpec:
+def model_spec(cfg: DictConfig, store: TaskStore, stats: Stats) -> ModelSpec:
     rec = store.traj(0, 0)
     return ModelSpec(
         dim=int(store.attrs["dim"]),
@@ -79,6 +79,7 @@ def model_spec(cfg: DictConfig, store: TaskStore) -> ModelSpec:
         n_points=rec["pc_pos"].shape[1],
         latent_dim=int(cfg.sizes.latent_dim),
         has_load="node_load" in rec,
+        disp_scale=float(stats.disp_scale),
     )
 
 
@@ -136,7 +137,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
     scene, dim = str(cfg.scene.name), int(cfg.scene.dim)
     stores = {s: TaskStore(p, scene=scene, dim=dim) for s, p in paths.items()}
     stats = compute_stats(stores["train"], log_params=_log_params(scene))
-    spec = model_spec(cfg, stores["train"])
+    spec = model_spec(cfg, stores["train"], stats)
     tr = cfg.trainer
     if not 1 <= int(tr.context_min) <= int(tr.context_max):
         raise ConfigError(

@@ -48,9 +48,14 @@ class MangoSimulator(Simulator):
         time_dim: int = 32,
         activation: str = "leaky_relu",
         checkpoint_blocks: bool = False,
+        output_scale: float | None = 1.0,
     ) -> None:
         super().__init__(spec, latent_dim)
+        output_scale = spec.disp_scale if output_scale is None else output_scale
+        if not output_scale > 0:
+            raise ValueError(f"output_scale must be > 0, got {output_scale}")
         self.width = width
+        self.output_scale = float(output_scale)
         self.checkpoint_blocks = checkpoint_blocks
         self.time_embedding = SinusoidalTimeEmbedding(time_dim, spec.n_frames)
         self.node_encoder = NodeEncoder(
@@ -99,7 +104,7 @@ class MangoSimulator(Simulator):
             else:
                 h, e = block(h, e, graph)
 
-        disp = self.decoder(h).view(B, N, T, D).transpose(1, 2)  # [B, T, N, D]
+        disp = self.decoder(h).view(B, N, T, D).transpose(1, 2) * self.output_scale  # [B, T, N, D]
         disp = self.constrain_displacement(disp, target)
         return self.impose_known(x0 + disp, target)
 
