@@ -19,7 +19,8 @@ def _parser() -> argparse.ArgumentParser:
             "ablations, speed vs. accuracy, rollout stability (per step, test-time noise and "
             "dropout, divergence), latent space (PCA), qualitative meshes (predicted vs. ground "
             "truth); index.md links them all. Runs are grouped by scene, method, aux, "
-            "augmentation, model size and training steps; seeds are the replicates (mean ± std)."
+            "augmentation, model size, training steps and any other differing config setting; "
+            "seeds are the replicates (mean ± std)."
         ),
         epilog=(
             "Each RUN_DIR may be a run directory, a folder searched recursively for files named "

@@ -386,7 +386,8 @@ def _index(coll: Collection, groups: list[Group], sections: dict[str, Section], 
     out = [
         "# peach report\n",
         f"{len(coll.runs)} runs read in {len(groups)} groups (scene, method, aux, augment, "
-        f"model size, training steps; seeds are the replicates) from {n_files} metrics files; "
+        f"model size, training steps, any other differing config setting; seeds are the "
+        f"replicates) from {n_files} metrics files; "
         f"{len(coll.skipped)} skipped.\n",
         "## Outputs\n",
     ]
