@@ -16,6 +16,8 @@ from dataclasses import dataclass, fields, replace
 import torch
 from torch import Tensor
 
+from peach.data.format import PREDICTED_NODE_TYPES
+
 
 class _Batch:
     def to(self, device: torch.device | str):
@@ -58,8 +60,9 @@ class TargetBatch(_Batch):
 
     @property
     def predicted(self) -> Tensor:
-        """[B, N] bool: nodes whose positions the simulator must predict (types 0 and 3)."""
-        return self.node_mask & ((self.node_type == 0) | (self.node_type == 3))
+        """[B, N] bool: nodes whose positions the simulator must predict (``PREDICTED_NODE_TYPES``)."""
+        types = torch.as_tensor(PREDICTED_NODE_TYPES, device=self.node_type.device)
+        return self.node_mask & torch.isin(self.node_type, types)
 
 
 @dataclass

@@ -12,6 +12,10 @@ from peach.errors import DataError
 
 FORMAT_VERSION = 1
 SPLITS = ("train", "val", "test", "test_ood")
+# node_type values whose positions a simulator predicts: free (0) and rigid-body (3) nodes;
+# clamped (1) and scripted-collider (2) nodes are known inputs
+PREDICTED_NODE_TYPES = (0, 3)
+
 ROOT_ATTRS = ("format_version", "scene", "dim", "dt", "param_names", "seed", "generator")
 
 # field -> (dtype, number of dims); "D" in the docs is the file's ``dim``

@@ -6,7 +6,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-PREDICTED_TYPES = (0, 3)  # free and rigid-body nodes; clamped (1) and scripted (2) are known
+from peach.data.format import PREDICTED_NODE_TYPES
 
 
 @dataclass
@@ -67,7 +67,7 @@ def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
             n += x.shape[0]
             s = s + x.sum(0)
             s2 = s2 + (x**2).sum(0)
-            moving = np.isin(rec["node_type"], PREDICTED_TYPES)
+            moving = np.isin(rec["node_type"], PREDICTED_NODE_TYPES)
             d = rec["mesh_pos"][:, moving].astype(np.float64) - rec["mesh_pos"][:1, moving]
             disp2 += float((d**2).sum())
             ndisp += d.size

@@ -115,6 +115,8 @@ class Run:
     steps: int | None = None  # optimiser steps trained
     qualitative_path: Path | None = None
     variant: str = ""  # set by ``collect``, see ``assign_variants``
+    # the flattened config (``a.b.c`` keys) without bookkeeping keys; None without a config
+    settings: dict[str, object] | None = field(default=None, compare=False, repr=False)
 
     @property
     def run_dir(self) -> Path:
@@ -202,14 +204,10 @@ def _bookkeeping(key: str) -> bool:
     return any(key == b or key.startswith(b + ".") for b in BOOKKEEPING_KEYS)
 
 
-def _flat_config(run: Run) -> dict[str, object] | None:
-    if run.config_path is None:
+def _settings(cfg: dict | None) -> dict[str, object] | None:
+    if cfg is None:
         return None
-    try:
-        cfg = yaml.safe_load(run.config_path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, yaml.YAMLError):
-        return None
-    return _flat(cfg) if isinstance(cfg, dict) else None
+    return {k: v for k, v in _flat(cfg).items() if not _bookkeeping(k)}
 
 
 def assign_variants(runs: list[Run]) -> list[Run]:
@@ -224,14 +222,12 @@ def assign_variants(runs: list[Run]) -> list[Run]:
     for idx in by.values():
         if len(idx) < 2:
             continue
-        flats = [_flat_config(runs[i]) for i in idx]
+        flats = [runs[i].settings for i in idx]
         known = [f for f in flats if f is not None]
         if len(known) < 2:
             continue
         common = set.intersection(*(set(f) for f in known))
-        differ = sorted(
-            k for k in common if not _bookkeeping(k) and len({repr(f[k]) for f in known}) > 1
-        )
+        differ = sorted(k for k in common if len({repr(f[k]) for f in known}) > 1)
         if not differ:
             continue
         for i, f in zip(idx, flats, strict=True):
@@ -443,6 +439,7 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
         n_params=int(n_params) if n_params is not None and math.isfinite(n_params) else None,
         base_scene=scene,
         config_path=cfg_path,
+        settings=_settings(cfg),
         stability=_stability(m.get("stability"), Path(path), warnings),
         latents_path=latents_path_for(Path(path)),
         steps=steps if isinstance(steps, int) and not isinstance(steps, bool) else None,
