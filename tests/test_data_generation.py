@@ -75,6 +75,10 @@ def test_interrupt_resume_and_jobs_independence(tiny_data, tmp_path):
         "progress=false",
     ]
     staging = d / "deforming_block" / "tiny" / ".staging"
+
+    def finished() -> int:  # trajectories under their final name; a write in flight is .tmp.npz
+        return sum(not f.name.endswith(".tmp.npz") for f in staging.rglob("traj_*.npz"))
+
     # The tiny preset takes seconds: on a loaded machine the run can end before the signal
     # lands. Such a race says nothing about interruption, so it is retried on a fresh dir.
     for _attempt in range(3):
@@ -89,7 +93,7 @@ def test_interrupt_resume_and_jobs_independence(tiny_data, tmp_path):
             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         )
         t0 = time.time()
-        while len(list(staging.rglob("traj_*.npz"))) < 3 and time.time() - t0 < 120:
+        while finished() < 3 and time.time() - t0 < 120:
             time.sleep(0.02)
         p.send_signal(signal.SIGINT)
         out, err = p.communicate(timeout=60)
@@ -99,7 +103,7 @@ def test_interrupt_resume_and_jobs_independence(tiny_data, tmp_path):
     assert "resume" in err
     # nothing half-written under a final name
     assert not (d / "deforming_block" / "tiny" / "train.h5").exists()
-    saved = len(list(staging.rglob("traj_*.npz")))
+    saved = finished()
     assert saved >= 3
     p2 = subprocess.run(
         [str(BIN / "peach-data"), *cmd[1:]], capture_output=True, text=True, timeout=300
