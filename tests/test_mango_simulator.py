@@ -316,3 +316,28 @@ def test_output_scale_scales_the_displacement():
     assert make_sim(make_spec(), output_scale=0.25).output_scale == 0.25
     with pytest.raises(ValueError, match="output_scale"):
         make_sim(make_spec(), output_scale=0.0)
+
+
+def test_normalize_inputs_accumulates_in_training_then_freezes():
+    """normalize_inputs: statistics from training-mode rollouts only, saved in the state_dict."""
+    spec = make_spec(has_load=True)
+    target, latent = make_target(spec), latent_for()
+    sim = make_sim(spec, normalize_inputs=True, normalizer_steps=2)
+    assert int(sim.dyn_normalizer.count) == 0
+    sim.eval()
+    with torch.no_grad():
+        sim.rollout(target, latent)
+    assert int(sim.dyn_normalizer.count) == 0  # evaluation never updates the statistics
+    sim.train()
+    for _ in range(3):
+        sim.training_loss(target, latent).backward()
+    assert int(sim.dyn_normalizer.steps) == 2 and int(sim.edge_normalizer.steps) == 2
+    # standardised collider velocities are O(1) where the raw ones are small
+    assert (sim.dyn_normalizer.std[: spec.dim] > 0).all()
+    assert torch.isfinite(sim.edge_normalizer.mean).all()
+    clone = make_sim(spec, seed=1, normalize_inputs=True, normalizer_steps=2)
+    clone.load_state_dict(sim.state_dict())
+    sim.eval(), clone.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(clone.rollout(target, latent), sim.rollout(target, latent))
+    assert not hasattr(make_sim(spec), "dyn_normalizer")  # off by default: old checkpoints load

@@ -20,8 +20,8 @@ from peach.data.batch import TargetBatch
 from peach.data.random_batch import random_task_batch
 from peach.interfaces.simulator import Simulator, masked_rollout_mse
 from peach.interfaces.spec import ModelSpec
+from peach_plugins.nn.normalizer import OnlineNormalizer
 from peach_plugins.simulators.mgn import MgnSimulator
-from peach_plugins.simulators.mgn.normalizer import OnlineNormalizer
 
 
 def make_sim(spec: ModelSpec, latent_dim: int = LATENT, seed: int = 0, **kw) -> MgnSimulator:

@@ -633,3 +633,24 @@ def test_runs_differing_in_another_setting_are_not_averaged(tmp_path):
     shutil.rmtree(tmp_path / "c")
     (g,) = group_runs(collect([tmp_path]).runs)
     assert g.key.variant == "" and g.n == 2
+
+
+def test_a_setting_older_configs_lack_compares_as_its_old_default(tmp_path):
+    """A config written before simulator.hparams.normalize_inputs existed ran without it."""
+    for name, seed, extra in (("old", 0, ""), ("new", 1, "    normalize_inputs: true\n")):
+        d = tmp_path / name
+        _write_run(d, "scene_a", "peach", "both", seed, 1e-3, SPEED["peach"])
+        with (d / "config.yaml").open("a") as f:
+            f.write(f"simulator:\n  hparams:\n    width: 48\n{extra}")
+    by = {g.key.variant: g for g in group_runs(collect([tmp_path]).runs)}
+    assert sorted(by) == [
+        "simulator.hparams.normalize_inputs=False",
+        "simulator.hparams.normalize_inputs=True",
+    ]
+    (tmp_path / "new" / "config.yaml").write_text(
+        (tmp_path / "new" / "config.yaml")
+        .read_text()
+        .replace("normalize_inputs: true", "normalize_inputs: false")
+    )
+    (g,) = group_runs(collect([tmp_path]).runs)  # the old default written out: one group
+    assert g.n == 2 and g.key.variant == ""

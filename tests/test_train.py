@@ -264,3 +264,48 @@ def test_ood_split_trains_in_the_middle_and_tests_on_the_tails(tmp_path):
         assert inside.all() if split != "test_ood" else not inside.any()
     m = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert m["test_split"] == "test_ood" and set(m["test"]["rollout_mse"]) == {"1", "2"}
+
+
+def test_several_targets_per_task_share_one_context(tiny_data):
+    """targets_per_task: distinct trajectories, latent routed to its task's targets."""
+    from peach.data.dataset import Episode, EpisodeSampler
+    from peach.errors import DataError
+
+    store = TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5")
+    n = store.n_traj(0)
+    with pytest.raises(DataError, match="targets_per_task"):
+        EpisodeSampler(store, 2, 1, n - 1, seed=0, targets_per_task=2)
+    for batch in EpisodeSampler(store, 2, 1, n - 2, seed=0, targets_per_task=2):
+        for ep in batch:
+            used = [*ep.context, ep.target, *ep.extra_targets]
+            assert len(ep.extra_targets) == 1 and len(set(used)) == len(used)
+
+    stats = compute_stats(store)
+    ds = EpisodeDataset(store, stats, with_sdf=False)
+    rec = store.traj(0, 0)
+    spec = ModelSpec(
+        dim=2,
+        n_params=1,
+        n_frames=rec["mesh_pos"].shape[0],
+        n_observed=rec["pc_pos"].shape[0],
+        n_points=rec["pc_pos"].shape[1],
+        latent_dim=8,
+    )
+    torch.manual_seed(0)
+    model = PeachModule(
+        model_cfg={
+            "encoder": {"name": "oracle"},
+            "aggregator": {"name": "mean"},
+            "simulator": {"name": "mango", "hparams": {"width": 8, "n_blocks": 1}},
+        },
+        spec=spec.__dict__,
+        stats=stats.to_dict(),
+        optim={"lr": 1e-3, "weight_decay": 0.0, "max_steps": 1},
+    )
+    shared = collate([ds[Episode(0, (0,), 1, (2,))], ds[Episode(1, (0,), 3, (1,))]])
+    assert shared.target_task.tolist() == [0, 0, 1, 1]
+    assert shared.target.mesh_pos.shape[0] == 4 and shared.task_id.tolist() == [0, 1]
+    split = collate([ds[Episode(t, (0,), j)] for t, j in [(0, 1), (0, 2), (1, 3), (1, 1)]])
+    assert split.target_task is None
+    torch.testing.assert_close(model.losses(shared)["sim"], model.losses(split)["sim"])
+    torch.testing.assert_close(model(shared), model(split))

@@ -6,3 +6,5 @@ hparams:
   kernel_size: 7
   time_dim: 32
   output_scale: 1.0   # null: the training split's RMS displacement (ModelSpec.disp_scale)
+  normalize_inputs: true    # standardise velocities/loads and edge geometry (online, MGN-style;
+                            # the class default false keeps older checkpoints loading)

@@ -7,6 +7,7 @@ lr_schedule: cosine                # cosine | constant
 grad_clip: 0.5                     # MaNGO's clipping
 context_min: 1                     # C ~ U{context_min..context_max} per training batch
 context_max: ${sizes.context_max}
+targets_per_task: 1                # training targets per task, sharing one context encoding
 max_val_targets: ${sizes.max_val_targets}    # per val task (null: all)
 max_test_targets: ${sizes.max_test_targets}  # per test task (null: all)
 test_context_sizes: ${sizes.test_context_sizes}

@@ -71,3 +71,12 @@ class TaskBatch(_Batch):
     target: TargetBatch
     params: Tensor  # [B, A] normalised physical parameters (to [-1, 1] over their range)
     task_id: Tensor  # [B] long: index of the task in its split
+    # [B_t] long: the task (row of context/params) of each target row; None: target row b
+    # belongs to task b.  Several targets per task share one encoding of its context.
+    target_task: Tensor | None = None
+
+    def target_latent(self, latent: Tensor | None) -> Tensor | None:
+        """The task latent [B, L] repeated for the target rows -> [B_t, L]."""
+        if latent is None or self.target_task is None:
+            return latent
+        return latent.index_select(0, self.target_task)

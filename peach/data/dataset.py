@@ -15,7 +15,7 @@ from peach.data.batch import ContextBatch, TargetBatch, TaskBatch
 from peach.data.format import check_file, task_name, traj_name
 from peach.data.graph import collider_edges, median_edge_length, mesh_edges
 from peach.data.normalize import Stats
-from peach.errors import DataError
+from peach.errors import ConfigError, DataError
 
 
 class TaskStore:
@@ -84,11 +84,13 @@ class TaskStore:
 
 @dataclass(frozen=True)
 class Episode:
-    """One sample: ``context`` trajectory indices and a ``target`` index of task ``task``."""
+    """One sample: ``context`` trajectory indices and a ``target`` index of task ``task``;
+    ``extra_targets`` are more trajectories of the same task predicted from the same context."""
 
     task: int
     context: tuple[int, ...]
     target: int
+    extra_targets: tuple[int, ...] = ()
 
 
 class EpisodeDataset(Dataset):
@@ -159,6 +161,7 @@ class EpisodeDataset(Dataset):
         return {
             "context": self.context(ep.task, ep.context),
             "target": self.target(ep.task, ep.target),
+            "extra_targets": [self.target(ep.task, j) for j in ep.extra_targets],
             "params": torch.from_numpy(self.stats.params(self.store.params(ep.task))),
             "task_id": ep.task,
         }
@@ -166,10 +169,17 @@ class EpisodeDataset(Dataset):
 
 class EpisodeSampler(Sampler[list[Episode]]):
     """Training batches: tasks shuffled per epoch, one context size C ~ U{c_min..c_max} per
-    batch, the target and C distinct context trajectories drawn from the same task."""
+    batch, ``targets_per_task`` targets and C context trajectories drawn from the same task,
+    all distinct (several targets share one encoding of the context, as in MaNGO)."""
 
     def __init__(
-        self, store: TaskStore, batch_size: int, c_min: int, c_max: int, seed: int
+        self,
+        store: TaskStore,
+        batch_size: int,
+        c_min: int,
+        c_max: int,
+        seed: int,
+        targets_per_task: int = 1,
     ) -> None:
         self.store, self.batch_size, self.c_min, self.c_max, self.seed = (
             store,
@@ -178,12 +188,17 @@ class EpisodeSampler(Sampler[list[Episode]]):
             c_max,
             seed,
         )
+        if targets_per_task < 1:
+            raise ConfigError(f"trainer.targets_per_task must be >= 1, got {targets_per_task}")
+        self.targets_per_task = targets_per_task
         self.epoch = 0
         fewest = min(store.n_traj(i) for i in range(store.n_tasks))
-        if c_max + 1 > fewest:
+        need = c_max + targets_per_task
+        if need > fewest:
             raise DataError(
-                f"context size up to {c_max} needs {c_max + 1} trajectories per task (context + "
-                f"target), but a task of {store.path} has only {fewest}; lower context.max"
+                f"context size up to {c_max} with {targets_per_task} target(s) per task needs "
+                f"{need} trajectories per task, but a task of {store.path} has only {fewest}; "
+                "lower trainer.context_max or trainer.targets_per_task"
             )
 
     def __len__(self) -> int:
@@ -198,7 +213,10 @@ class EpisodeSampler(Sampler[list[Episode]]):
             batch = []
             for i in order[b * self.batch_size : (b + 1) * self.batch_size]:
                 perm = rng.permutation(self.store.n_traj(int(i)))
-                batch.append(Episode(int(i), tuple(int(x) for x in perm[1 : C + 1]), int(perm[0])))
+                k = self.targets_per_task
+                ctx = tuple(int(x) for x in perm[1 : C + 1])
+                extra = tuple(int(x) for x in perm[C + 1 : C + k])
+                batch.append(Episode(int(i), ctx, int(perm[0]), extra))
             yield batch
 
 
@@ -231,8 +249,16 @@ def _pad(xs: Sequence[torch.Tensor], dim: int, value=0) -> torch.Tensor:
 
 
 def collate(samples: list[dict]) -> TaskBatch:
-    """Pad nodes and edges to the largest graph of the batch and build a ``TaskBatch``."""
-    tg = [s["target"] for s in samples]
+    """Pad nodes and edges to the largest graph of the batch and build a ``TaskBatch``.
+
+    Each sample's target comes first, then its ``extra_targets``; ``TaskBatch.target_task``
+    says which sample every target row belongs to (None when each has exactly one).
+    """
+    tg, owner = [], []
+    for b, s in enumerate(samples):
+        for t in [s["target"], *s.get("extra_targets", [])]:
+            tg.append(t)
+            owner.append(b)
     n_nodes = [t["node_type"].shape[0] for t in tg]
     node_mask = _pad([torch.ones(n, dtype=torch.bool) for n in n_nodes], 0, False)
     # padded edges point at node 0 and are masked out
@@ -273,4 +299,5 @@ def collate(samples: list[dict]) -> TaskBatch:
         target=target,
         params=torch.stack([s["params"] for s in samples]),
         task_id=torch.tensor([s["task_id"] for s in samples]),
+        target_task=torch.tensor(owner) if len(owner) > len(samples) else None,
     )

@@ -45,6 +45,15 @@ BOOKKEEPING_KEYS = (
     "trainer.progress",
 )
 
+# Settings added after runs were recorded, with the value the code used before the key
+# existed: an older config lacking one is compared as if it held that value, so that runs
+# of the old and the new default are not averaged as seeds.
+LEGACY_DEFAULTS: dict[str, object] = {
+    "simulator.hparams.output_scale": 1.0,
+    "simulator.hparams.normalize_inputs": False,
+    "trainer.targets_per_task": 1,
+}
+
 
 class ReportInputError(PeachError):
     """A report input path does not exist or holds no metrics file."""
@@ -207,7 +216,12 @@ def _bookkeeping(key: str) -> bool:
 def _settings(cfg: dict | None) -> dict[str, object] | None:
     if cfg is None:
         return None
-    return {k: v for k, v in _flat(cfg).items() if not _bookkeeping(k)}
+    flat = {k: v for k, v in _flat(cfg).items() if not _bookkeeping(k)}
+    for key, value in LEGACY_DEFAULTS.items():
+        section = key.rsplit(".", 1)[0] + "."
+        if key not in flat and any(k.startswith(section) for k in flat):
+            flat[key] = value
+    return flat
 
 
 def assign_variants(runs: list[Run]) -> list[Run]:

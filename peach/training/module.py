@@ -105,11 +105,11 @@ class PeachModule(L.LightningModule):
 
     def forward(self, batch: TaskBatch) -> Tensor:
         _, latent = self.encode(batch)
-        return self.simulator.rollout(batch.target, latent)
+        return self.simulator.rollout(batch.target, batch.target_latent(latent))
 
     def losses(self, batch: TaskBatch) -> dict[str, Tensor]:
         enc, latent = self.encode(batch)
-        out = {"sim": self.simulator.training_loss(batch.target, latent)}
+        out = {"sim": self.simulator.training_loss(batch.target, batch.target_latent(latent))}
         total = out["sim"]
         for name, aux in self.aux.items():
             out[name] = aux(enc, latent, batch)

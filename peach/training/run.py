@@ -181,6 +181,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             int(tr.context_min),
             int(tr.context_max),
             int(cfg.seed),
+            int(tr.get("targets_per_task", 1)),
         ),
         collate_fn=collate,
         num_workers=int(tr.num_workers),

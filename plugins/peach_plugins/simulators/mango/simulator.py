@@ -13,6 +13,8 @@ ignored, so they never change the prediction of real nodes.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -21,9 +23,10 @@ from torch.utils.checkpoint import checkpoint
 from peach.data.batch import TargetBatch
 from peach.interfaces.simulator import Simulator
 from peach.interfaces.spec import ModelSpec
+from peach_plugins.nn.normalizer import OnlineNormalizer
 from peach_plugins.simulators.mango.blocks import MLP, MangoBlock
 from peach_plugins.simulators.mango.features import EdgeEncoder, NodeEncoder
-from peach_plugins.simulators.mango.graph_ops import flatten_graph
+from peach_plugins.simulators.mango.graph_ops import FlatGraph, flatten_graph, gather
 from peach_plugins.simulators.mango.time_embedding import SinusoidalTimeEmbedding
 
 RIGID = 3  # node type of rigid-body nodes (e.g. the trampoline ball)
@@ -49,6 +52,8 @@ class MangoSimulator(Simulator):
         activation: str = "leaky_relu",
         checkpoint_blocks: bool = False,
         output_scale: float | None = 1.0,
+        normalize_inputs: bool = False,
+        normalizer_steps: int = 1000,
     ) -> None:
         super().__init__(spec, latent_dim)
         output_scale = spec.disp_scale if output_scale is None else output_scale
@@ -66,6 +71,11 @@ class MangoSimulator(Simulator):
             MangoBlock(width, kernel_size, mlp_layers, activation) for _ in range(n_blocks)
         )
         self.decoder = MLP(width, width, spec.dim, mlp_layers, activation)
+        self.normalize_inputs = normalize_inputs
+        if normalize_inputs:
+            n_dyn = spec.dim * (2 if spec.has_load else 1)
+            self.dyn_normalizer = OnlineNormalizer(n_dyn, normalizer_steps)
+            self.edge_normalizer = OnlineNormalizer(spec.dim + 1, normalizer_steps)
 
     def rollout(self, target: TargetBatch, latent: Tensor | None) -> Tensor:
         pos = target.mesh_pos
@@ -95,8 +105,11 @@ class MangoSimulator(Simulator):
         temb = self.time_embedding(target.time).to(pos.dtype)  # [T, time_dim]
 
         node_type = torch.where(target.node_mask, target.node_type, 0)  # padding: any valid type
+        edge_norm = None
+        if self.normalize_inputs:
+            velocity, load, edge_norm = self._normalize_inputs(velocity, load, traj, graph, target)
         h = self.node_encoder(node_type, latent, velocity, load, temb)  # [M, T, W]
-        e = self.edge_encoder(traj, edge_type, graph, temb)  # [E', T, W]
+        e = self.edge_encoder(traj, edge_type, graph, temb, edge_norm)  # [E', T, W]
         use_ckpt = self.checkpoint_blocks and torch.is_grad_enabled()
         for block in self.blocks:
             if use_ckpt:
@@ -107,6 +120,31 @@ class MangoSimulator(Simulator):
         disp = self.decoder(h).view(B, N, T, D).transpose(1, 2) * self.output_scale  # [B, T, N, D]
         disp = self.constrain_displacement(disp, target)
         return self.impose_known(x0 + disp, target)
+
+    def _normalize_inputs(
+        self,
+        velocity: Tensor,  # [M, T, D]
+        load: Tensor | None,  # [M, T, D]
+        traj: Tensor,  # [M, T, D]
+        graph: FlatGraph,
+        target: TargetBatch,
+    ) -> tuple[Tensor, Tensor | None, Callable[[Tensor], Tensor]]:
+        """Standardise the per-frame inputs (MeshGraphNets' online normalisers).
+
+        Raw velocities are ~1e-2 of the other inputs in normalised coordinates, so at
+        initialisation the input Linear barely sees the collider's motion.  Statistics are
+        accumulated in training mode over real nodes and kept edges, then frozen.
+        """
+        dyn = velocity if load is None else torch.cat([velocity, load], dim=-1)
+        if self.training and torch.is_grad_enabled():
+            rows = target.node_mask.reshape(-1, 1).expand(-1, dyn.shape[1])  # [M, T]
+            self.dyn_normalizer.update(dyn, rows)
+            rel = gather(traj, graph.src) - gather(traj, graph.dst)
+            self.edge_normalizer.update(torch.cat([rel, rel.norm(dim=-1, keepdim=True)], -1))
+        dyn = self.dyn_normalizer(dyn)
+        D = self.spec.dim
+        velocity, load = (dyn, None) if load is None else (dyn[..., :D], dyn[..., D:])
+        return velocity, load, self.edge_normalizer
 
     @staticmethod
     def constrain_displacement(disp: Tensor, target: TargetBatch) -> Tensor:

@@ -53,10 +53,10 @@ from torch import Tensor, nn
 from peach.data.batch import TargetBatch
 from peach.interfaces.simulator import Simulator
 from peach.interfaces.spec import ModelSpec
+from peach_plugins.nn.normalizer import OnlineNormalizer
 from peach_plugins.simulators.mango.blocks import MLP, MessagePassingBlock, mlp_tail
 from peach_plugins.simulators.mango.features import SplitLinear
 from peach_plugins.simulators.mango.graph_ops import FlatGraph, flatten_graph, gather
-from peach_plugins.simulators.mgn.normalizer import OnlineNormalizer
 
 CLAMPED, COLLIDER, RIGID = 1, 2, 3
 N_EDGE_TYPES = 2  # 0 mesh edge, 1 collider-object proximity edge
