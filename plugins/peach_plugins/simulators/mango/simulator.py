@@ -38,6 +38,9 @@ class MangoSimulator(Simulator):
     ``mlp_layers`` counts the Linear layers of every MLP (hidden width ``width``); each edge
     and node MLP is followed by a LayerNorm and a residual.  ``checkpoint_blocks`` recomputes
     each block in the backward pass (less memory, about one more forward of compute).
+    ``normalize_inputs`` standardises velocities, loads and edge geometry with online
+    normalisers fitted on the first ``normalizer_steps`` training rollouts (buffers, saved
+    with the weights).
     """
 
     def __init__(
