@@ -5,6 +5,6 @@ hparams:
   n_blocks: ${sizes.simulator_blocks}
   kernel_size: 7
   time_dim: 32
-  output_scale: 1.0   # null: the training split's RMS displacement (ModelSpec.disp_scale)
+  output_scale: null  # the training split's RMS displacement (ModelSpec.disp_scale); 1.0: unscaled
   normalize_inputs: true    # standardise velocities/loads and edge geometry (online, MGN-style;
                             # the class default false keeps older checkpoints loading)
