@@ -30,6 +30,29 @@ def _train(data, run_dir, *extra, check=True):
     )
 
 
+def _tiny_module(store: TaskStore, stats: Stats, encoder: str) -> PeachModule:
+    """A width-8, one-block MaNGO module with ``encoder`` on the tiny data's shapes."""
+    rec = store.traj(0, 0)
+    spec = ModelSpec(
+        dim=2,
+        n_params=1,
+        n_frames=rec["mesh_pos"].shape[0],
+        n_observed=rec["pc_pos"].shape[0],
+        n_points=rec["pc_pos"].shape[1],
+        latent_dim=8,
+    )
+    return PeachModule(
+        model_cfg={
+            "encoder": {"name": encoder},
+            "aggregator": {"name": "mean"},
+            "simulator": {"name": "mango", "hparams": {"width": 8, "n_blocks": 1}},
+        },
+        spec=spec.__dict__,
+        stats=stats.to_dict(),
+        optim={"lr": 1e-3, "weight_decay": 0.0, "max_steps": 1},
+    )
+
+
 @pytest.fixture(scope="module")
 def tiny_run(tiny_data, tmp_path_factory):
     run_dir = tmp_path_factory.mktemp("run")
@@ -216,25 +239,7 @@ def test_nan_loss_names_step_and_tasks(tiny_data):
     store = TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5")
     stats = compute_stats(store)
     ds = EpisodeDataset(store, stats)
-    rec = store.traj(0, 0)
-    spec = ModelSpec(
-        dim=2,
-        n_params=1,
-        n_frames=rec["mesh_pos"].shape[0],
-        n_observed=rec["pc_pos"].shape[0],
-        n_points=rec["pc_pos"].shape[1],
-        latent_dim=8,
-    )
-    model = PeachModule(
-        model_cfg={
-            "encoder": {"name": "none"},
-            "aggregator": {"name": "mean"},
-            "simulator": {"name": "mango", "hparams": {"width": 8, "n_blocks": 1}},
-        },
-        spec=spec.__dict__,
-        stats=stats.to_dict(),
-        optim={"lr": 1e-3, "weight_decay": 0.0, "max_steps": 1},
-    )
+    model = _tiny_module(store, stats, "none")
     batch = collate([ds[e] for e in eval_episodes(store, 1, 1, 1)[:2]])
     batch.target.mesh_pos[:, 3] = float("nan")
     with pytest.raises(NonFiniteLossError, match=r"step 0, batch of task ids \[0, 1\]"):
@@ -282,26 +287,8 @@ def test_several_targets_per_task_share_one_context(tiny_data):
 
     stats = compute_stats(store)
     ds = EpisodeDataset(store, stats, with_sdf=False)
-    rec = store.traj(0, 0)
-    spec = ModelSpec(
-        dim=2,
-        n_params=1,
-        n_frames=rec["mesh_pos"].shape[0],
-        n_observed=rec["pc_pos"].shape[0],
-        n_points=rec["pc_pos"].shape[1],
-        latent_dim=8,
-    )
     torch.manual_seed(0)
-    model = PeachModule(
-        model_cfg={
-            "encoder": {"name": "oracle"},
-            "aggregator": {"name": "mean"},
-            "simulator": {"name": "mango", "hparams": {"width": 8, "n_blocks": 1}},
-        },
-        spec=spec.__dict__,
-        stats=stats.to_dict(),
-        optim={"lr": 1e-3, "weight_decay": 0.0, "max_steps": 1},
-    )
+    model = _tiny_module(store, stats, "oracle")
     shared = collate([ds[Episode(0, (0,), 1, (2,))], ds[Episode(1, (0,), 3, (1,))]])
     assert shared.target_task.tolist() == [0, 0, 1, 1]
     assert shared.target.mesh_pos.shape[0] == 4 and shared.task_id.tolist() == [0, 1]
