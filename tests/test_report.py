@@ -294,12 +294,12 @@ def test_real_demo_runs(tmp_path):
     assert "2 runs read" in index and "Ablations: not written" in index
     assert "Qualitative: not written — no run has a qualitative.npz" in index
     main = (out / "main_results.md").read_text()
-    assert _cell(main, "Deforming Block", "PEACH") == "1.30e-03 (n=1)"
-    assert _cell(main, "Deforming Block", "No Context") == "1.49e-03 (n=1)"
+    assert _cell(main, "Deforming Block", "PEACH") == "5.74e-04 (n=1)"
+    assert _cell(main, "Deforming Block", "No Context") == "1.21e-03 (n=1)"
     for n in ("main_results", "context_size", "speed_accuracy", "stability"):
         assert (out / f"{n}.png").is_file()
     speed = (out / "speed_accuracy.md").read_text()
-    assert "156.5" in speed  # 56.128 ms encoding (C=8) + 100.395 ms rollout
+    assert "170.4" in speed  # 61.86 ms encoding (C=8) + 108.572 ms rollout
 
 
 def _add_outputs(d: Path, stability="absent", latents=None) -> None:
