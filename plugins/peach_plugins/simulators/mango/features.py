@@ -8,12 +8,11 @@ and broadcasts the sums, which is the same function without materialising the co
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
+from peach_plugins.nn.normalizer import OnlineNormalizer
 from peach_plugins.simulators.mango.graph_ops import FlatGraph, gather
 
 
@@ -113,16 +112,20 @@ class EdgeEncoder(nn.Module):
         edge_type: Tensor,
         graph: FlatGraph,
         temb: Tensor,
-        normalize: Callable[[Tensor], Tensor] | None = None,
+        normalizer: OnlineNormalizer | None = None,
+        fit: bool = False,
     ) -> Tensor:
         """``traj`` [M, T, D] input trajectory, ``edge_type`` [E'] of the kept edges;
-        ``normalize`` maps the [E, T, D + 1] relative positions and norms before the Linear."""
+        ``normalizer`` standardises the [E, T, D + 1] relative positions and norms before the
+        Linear, after taking them into its statistics when ``fit``."""
         if bool(((edge_type < 0) | (edge_type >= self.N_EDGE_TYPES)).any()):
             raise ValueError(f"edge_type outside [0, {self.N_EDGE_TYPES})")
         rel = gather(traj, graph.src) - gather(traj, graph.dst)  # [E, T, D]
         rel = torch.cat([rel, rel.norm(dim=-1, keepdim=True)], dim=-1)  # [E, T, D + 1]
-        if normalize is not None:
-            rel = normalize(rel)
+        if normalizer is not None:
+            if fit:
+                normalizer.update(rel)
+            rel = normalizer(rel)
         static = self.linear.lookup("type", edge_type) + self.linear.project("rel0", rel[:, 0])
         static = static + self.linear.bias  # [E, W]
         frame = self.linear.project("time", temb)  # [T, W]

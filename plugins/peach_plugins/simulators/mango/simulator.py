@@ -13,8 +13,6 @@ ignored, so they never change the prediction of real nodes.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
@@ -26,7 +24,7 @@ from peach.interfaces.spec import ModelSpec
 from peach_plugins.nn.normalizer import OnlineNormalizer
 from peach_plugins.simulators.mango.blocks import MLP, MangoBlock
 from peach_plugins.simulators.mango.features import EdgeEncoder, NodeEncoder
-from peach_plugins.simulators.mango.graph_ops import FlatGraph, flatten_graph, gather
+from peach_plugins.simulators.mango.graph_ops import flatten_graph
 from peach_plugins.simulators.mango.time_embedding import SinusoidalTimeEmbedding
 
 RIGID = 3  # node type of rigid-body nodes (e.g. the trampoline ball)
@@ -108,11 +106,14 @@ class MangoSimulator(Simulator):
         temb = self.time_embedding(target.time).to(pos.dtype)  # [T, time_dim]
 
         node_type = torch.where(target.node_mask, target.node_type, 0)  # padding: any valid type
-        edge_norm = None
+        # input statistics come from training rollouts only (MeshGraphNets' online normalisers)
+        fit = self.normalize_inputs and self.training and torch.is_grad_enabled()
+        edge_normalizer = None
         if self.normalize_inputs:
-            velocity, load, edge_norm = self._normalize_inputs(velocity, load, traj, graph, target)
+            velocity, load = self._normalize_dyn(velocity, load, target.node_mask, fit)
+            edge_normalizer = self.edge_normalizer
         h = self.node_encoder(node_type, latent, velocity, load, temb)  # [M, T, W]
-        e = self.edge_encoder(traj, edge_type, graph, temb, edge_norm)  # [E', T, W]
+        e = self.edge_encoder(traj, edge_type, graph, temb, edge_normalizer, fit)  # [E', T, W]
         use_ckpt = self.checkpoint_blocks and torch.is_grad_enabled()
         for block in self.blocks:
             if use_ckpt:
@@ -124,30 +125,24 @@ class MangoSimulator(Simulator):
         disp = self.constrain_displacement(disp, target)
         return self.impose_known(x0 + disp, target)
 
-    def _normalize_inputs(
+    def _normalize_dyn(
         self,
         velocity: Tensor,  # [M, T, D]
         load: Tensor | None,  # [M, T, D]
-        traj: Tensor,  # [M, T, D]
-        graph: FlatGraph,
-        target: TargetBatch,
-    ) -> tuple[Tensor, Tensor | None, Callable[[Tensor], Tensor]]:
-        """Standardise the per-frame inputs (MeshGraphNets' online normalisers).
+        node_mask: Tensor,  # [B, N]
+        fit: bool,
+    ) -> tuple[Tensor, Tensor | None]:
+        """Standardised velocity (and load), statistics over real nodes when ``fit``.
 
-        Raw velocities are ~1e-2 of the other inputs in normalised coordinates, so at
-        initialisation the input Linear barely sees the collider's motion.  Statistics are
-        accumulated in training mode over real nodes and kept edges, then frozen.
+        Raw velocities are ~1e-2 of the other inputs in normalised coordinates, so without
+        this the input Linear barely sees the collider's motion at initialisation.
         """
         dyn = velocity if load is None else torch.cat([velocity, load], dim=-1)
-        if self.training and torch.is_grad_enabled():
-            rows = target.node_mask.reshape(-1, 1).expand(-1, dyn.shape[1])  # [M, T]
-            self.dyn_normalizer.update(dyn, rows)
-            rel = gather(traj, graph.src) - gather(traj, graph.dst)
-            self.edge_normalizer.update(torch.cat([rel, rel.norm(dim=-1, keepdim=True)], -1))
+        if fit:
+            self.dyn_normalizer.update(dyn, node_mask.reshape(-1, 1).expand(-1, dyn.shape[1]))
         dyn = self.dyn_normalizer(dyn)
         D = self.spec.dim
-        velocity, load = (dyn, None) if load is None else (dyn[..., :D], dyn[..., D:])
-        return velocity, load, self.edge_normalizer
+        return (dyn, None) if load is None else (dyn[..., :D], dyn[..., D:])
 
     @staticmethod
     def constrain_displacement(disp: Tensor, target: TargetBatch) -> Tensor:
