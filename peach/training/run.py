@@ -233,6 +233,10 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
         log_every_n_steps=10,
         enable_model_summary=False,
     )
+    # deterministic=True also makes torch fill every new tensor with NaN, a guard for kernels
+    # that read memory they never wrote; ours do not, and the fill costs ~6 % of a CPU step.
+    fill = torch.utils.deterministic.fill_uninitialized_memory
+    torch.utils.deterministic.fill_uninitialized_memory = False
     try:
         t0 = time.perf_counter()
         trainer.fit(model, train_loader, val_loader, ckpt_path=cfg.ckpt_path)
@@ -306,6 +310,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
             )
             lg.finalize("success")
     finally:
+        torch.utils.deterministic.fill_uninitialized_memory = fill
         if cfg.logger.wandb:
             import wandb
 
