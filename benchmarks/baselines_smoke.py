@@ -2,9 +2,12 @@
 
     python benchmarks/baselines_smoke.py [--scene deforming_block] [--preset small]
         [--data-dir data] [--steps 10] [--threads 1] [--out docs/results/baselines_smoke.md]
+        [--methods peach ...] [--deterministic [--nan-fill]]
 
 Each step is one optimiser step (forward, backward, AdamW) on a batch drawn by the training
 sampler (C ~ U{1..8}); the median over ``--steps`` steps after two warm-up steps is reported.
+``--deterministic`` runs torch's deterministic algorithms as ``peach-train`` does (without the
+NaN fill of new tensors); ``--nan-fill`` adds that fill, torch's default in that mode.
 """
 
 from __future__ import annotations
@@ -46,8 +49,12 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--methods", nargs="*", default=list(METHODS))
     ap.add_argument("--out", default="docs/results/baselines_smoke.md")
+    ap.add_argument("--deterministic", action="store_true")
+    ap.add_argument("--nan-fill", action="store_true")
     a = ap.parse_args()
     torch.set_num_threads(a.threads)
+    torch.use_deterministic_algorithms(a.deterministic)
+    torch.utils.deterministic.fill_uninitialized_memory = a.nan_fill
     rows = []
     store = stats = None
     for method in a.methods:

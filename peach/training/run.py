@@ -234,7 +234,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
         enable_model_summary=False,
     )
     # deterministic=True also makes torch fill every new tensor with NaN, a guard for kernels
-    # that read memory they never wrote; ours do not, and the fill costs ~6 % of a CPU step.
+    # that read memory they never wrote; ours do not, and the fill costs 4-16 % of a CPU step
+    # (benchmarks/baselines_smoke.py --deterministic [--nan-fill]).
     fill = torch.utils.deterministic.fill_uninitialized_memory
     torch.utils.deterministic.fill_uninitialized_memory = False
     try:
