@@ -1,6 +1,7 @@
 # Two commands do everything on a fresh machine (Python 3.11):
 #   make demo   set up .venv and run the main job
 #   make test   set up .venv and run the test suite
+# make demo-long: the demo at the budget where PEACH reaches the 5x bar here (~85 min).
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
@@ -8,7 +9,7 @@ STAMP := $(VENV)/.peach-installed
 DATA_DIR ?= data
 JOBS ?= 2
 
-.PHONY: setup demo data test lint clean
+.PHONY: setup demo demo-long data test lint clean
 
 setup: $(STAMP)
 
@@ -25,6 +26,9 @@ data: setup
 
 demo: setup
 	$(BIN)/python -m peach.demo data_dir=$(DATA_DIR) jobs=$(JOBS)
+
+demo-long: setup
+	$(BIN)/python -m peach.demo long=true data_dir=$(DATA_DIR) jobs=$(JOBS)
 
 test: setup
 	$(BIN)/python -m pytest -q

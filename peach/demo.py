@@ -1,11 +1,19 @@
 """The main job of ``make demo``: small Deforming Block data, PEACH (aux=both) and No Context
-trained on the CPU, then test rollout MSE at C = 1 and 8 and the No-Context/PEACH ratio.
+trained on the CPU, then test rollout MSE at C = 1 and the largest tested C and their ratio.
 
-    python -m peach.demo [data_dir=data] [jobs=2] [runs_dir=runs/demo] [peach-train overrides]
+    python -m peach.demo [data_dir=data] [jobs=2] [runs_dir=runs/demo] [long=false]
+                         [preset=small] [peach-train overrides]
 
-The two runs train side by side, one process and one thread each (two single-threaded
-processes used both cores best here); a status line reports their progress. Finished runs
-(with a ``metrics.json``) are not trained again, so the command is idempotent.
+Standard (``make demo``, ~40 min): both runs train 2,000 steps side by side, one process and
+one thread each (two single-threaded processes used both cores best here).
+
+``long=true`` (``make demo-long``, ~85 min): PEACH trains 6,000 steps and No Context its
+2,000 (by then it sits at the floor of any context-free model), one after the other with
+two threads each, so the long PEACH run keeps both cores once No Context is done. This is
+the budget at which PEACH reaches the 5x bar on this CPU (docs/results/deforming_block_demo.md).
+
+A status line reports progress every minute. Finished runs (with a ``metrics.json``) are not
+trained again, so the command is idempotent; overrides given here win over the demo's own.
 """
 
 from __future__ import annotations
@@ -15,6 +23,7 @@ import json
 import subprocess
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 # The demo measures accuracy on clean simulated clouds; the sensor-artifact augmentation
@@ -23,11 +32,76 @@ RUNS = (
     ("peach", ["method=peach", "aux=both", "augment=none"]),
     ("no_context", ["method=no_context", "augment=none"]),
 )
-OWN = ("data_dir", "jobs", "runs_dir")
+# long=true: only PEACH gets more steps; No Context is at its floor from ~1,600 steps on
+LONG = {
+    "peach": ["experiment_name=demo_long", "trainer.max_steps=6000", "trainer.val_every=500"],
+    "no_context": ["experiment_name=demo_long"],
+}
+OWN = {"data_dir": "data", "jobs": "2", "runs_dir": None, "long": "false", "preset": "small"}
+
+
+@dataclass(frozen=True)
+class Run:
+    name: str
+    cmd: list[str]
+    run_dir: Path
 
 
 def _bin(name: str) -> str:
     return str(Path(sys.executable).with_name(name))
+
+
+def _key(override: str) -> str:
+    return override.split("=", 1)[0].lstrip("+~")
+
+
+def _merge(defaults: list[str], extra: list[str]) -> list[str]:
+    """``defaults`` without the keys ``extra`` sets, then ``extra`` (Hydra refuses a key twice)."""
+    given = {_key(a) for a in extra}
+    return [a for a in defaults if _key(a) not in given] + extra
+
+
+def parse_args(argv: list[str]) -> tuple[dict[str, str], list[str]]:
+    """The demo's own ``key=value`` options (with defaults) and the peach-train overrides."""
+    own = dict(OWN)
+    extra = []
+    for a in argv:
+        if "=" not in a:
+            raise SystemExit(f"peach.demo: expected key=value, got {a!r}")
+        k, v = a.split("=", 1)
+        if k in OWN:
+            own[k] = v
+        else:
+            extra.append(a)
+    if own["long"].lower() not in ("true", "false"):
+        raise SystemExit(f"peach.demo: long must be true or false, got {own['long']!r}")
+    long = own["long"].lower() == "true"
+    own["long"] = str(long).lower()
+    if own["runs_dir"] is None:
+        own["runs_dir"] = "runs/demo_long" if long else "runs/demo"
+    return own, extra
+
+
+def plan(own: dict[str, str], extra: list[str]) -> tuple[list[Run], bool]:
+    """The two peach-train runs and whether they train side by side (else one after another)."""
+    long = own["long"] == "true"
+    threads = 2 if long else 1
+    runs = []
+    for name, overrides in RUNS:
+        run_dir = Path(own["runs_dir"]) / f"deforming_block_{name}"
+        defaults = [
+            "scene=deforming_block",
+            f"preset={own['preset']}",
+            "experiment=demo",
+            f"data_dir={own['data_dir']}",
+            *overrides,
+            *(LONG[name] if long else []),
+            f"num_threads={threads}",
+            "trainer.progress=false",
+        ]
+        cmd = [_bin("peach-train"), *_merge(defaults, extra), f"hydra.run.dir={run_dir}"]
+        runs.append(Run(name, cmd, run_dir))
+    return runs, not long
 
 
 def _progress(run_dir: Path) -> str:
@@ -40,72 +114,75 @@ def _progress(run_dir: Path) -> str:
     return f"step {step}" + (f", val MSE {vals[-1]:.2e}" if vals else "")
 
 
+def _train(runs: list[Run]) -> list[str]:
+    """Start ``runs`` together and wait for them; the names of those that failed."""
+    procs = []
+    for run in runs:
+        run.run_dir.mkdir(parents=True, exist_ok=True)
+        out = (run.run_dir / "stdout.log").open("w")
+        print("training:", " ".join(run.cmd[1:]), flush=True)
+        procs.append((run, subprocess.Popen(run.cmd, stdout=out, stderr=subprocess.STDOUT)))
+    t0 = time.time()
+    while any(p.poll() is None for _, p in procs):
+        time.sleep(5)
+        if int(time.time() - t0) % 60 < 5:
+            status = " | ".join(f"{r.name}: {_progress(r.run_dir)}" for r, _ in procs)
+            print(f"[{(time.time() - t0) / 60:5.1f} min] {status}", flush=True)
+    failed = [r.name for r, p in procs if p.returncode != 0]
+    for r, p in procs:
+        if p.returncode != 0:
+            print(f"{r.name} failed; see {r.run_dir / 'stdout.log'}", file=sys.stderr)
+    return failed
+
+
+def report(results: dict[str, dict]) -> str:
+    """The demo's table: test MSE at C = 1 and the largest tested C, and the two ratios."""
+    p, n = results["peach"]["test"]["rollout_mse"], results["no_context"]["test"]["rollout_mse"]
+    big = str(max(int(c) for c in p))
+    lines = [
+        "Deforming Block: test full-rollout MSE (normalised coordinates)",
+        f"{'method':<12}{'C=1':>12}{'C=' + big:>12}{'steps':>8}{'train s':>10}",
+    ]
+    for name, r in results.items():
+        m = r["test"]["rollout_mse"]
+        lines.append(
+            f"{name:<12}{m['1']:>12.3e}{m[big]:>12.3e}{r['train']['steps']:>8}"
+            f"{r['train']['wall_s']:>10.0f}"
+        )
+    lines.append(
+        f"No Context / PEACH at C={big}: {n[big] / p[big]:.2f}x   (paper: 35x; bar here: > 5x)"
+    )
+    lines.append(
+        f"PEACH MSE at C=1 / C={big}: {p['1'] / p[big]:.2f}   (bar: >= 1, more context must not hurt)"
+    )
+    return "\n".join(lines)
+
+
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    args = dict(a.split("=", 1) for a in argv if a.split("=", 1)[0] in OWN)
-    extra = [a for a in argv if a.split("=", 1)[0] not in OWN]
-    data_dir, jobs = args.get("data_dir", "data"), args.get("jobs", "2")
-    runs_dir = Path(args.get("runs_dir", "runs/demo"))
+    own, extra = parse_args(sys.argv[1:] if argv is None else argv)
     subprocess.run(
         [
             _bin("peach-data"),
             "scene=deforming_block",
-            "preset=small",
-            f"data_dir={data_dir}",
-            f"jobs={jobs}",
+            f"preset={own['preset']}",
+            f"data_dir={own['data_dir']}",
+            f"jobs={own['jobs']}",
         ],
         check=True,
     )
-    procs: dict[str, tuple[subprocess.Popen, Path]] = {}
-    for name, overrides in RUNS:
-        run_dir = runs_dir / f"deforming_block_{name}"
-        if (run_dir / "metrics.json").exists():
-            print(f"{run_dir}/metrics.json exists: not training {name} again")
-            continue
-        run_dir.mkdir(parents=True, exist_ok=True)
-        out = (run_dir / "stdout.log").open("w")
-        cmd = [
-            _bin("peach-train"),
-            "scene=deforming_block",
-            "preset=small",
-            "experiment=demo",
-            f"data_dir={data_dir}",
-            *overrides,
-            "num_threads=1",
-            "trainer.progress=false",
-            *extra,
-            f"hydra.run.dir={run_dir}",
-        ]
-        print("training:", " ".join(cmd[1:]))
-        procs[name] = (subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT), run_dir)
-    t0 = time.time()
-    while any(p.poll() is None for p, _ in procs.values()):
-        time.sleep(5)
-        if int(time.time() - t0) % 60 < 5:
-            status = " | ".join(f"{n}: {_progress(d)}" for n, (_, d) in procs.items())
-            print(f"[{(time.time() - t0) / 60:5.1f} min] {status}", flush=True)
-    failed = [n for n, (p, d) in procs.items() if p.returncode != 0]
-    if failed:
-        for n in failed:
-            print(f"{n} failed; see {procs[n][1] / 'stdout.log'}", file=sys.stderr)
-        return 1
-    results = {
-        n: json.loads((runs_dir / f"deforming_block_{n}" / "metrics.json").read_text())
-        for n, _ in RUNS
-    }
-    p, n = results["peach"]["test"]["rollout_mse"], results["no_context"]["test"]["rollout_mse"]
-    print("\nDeforming Block, small preset: test full-rollout MSE (normalised coordinates)")
-    print(f"{'method':<12}{'C=1':>12}{'C=8':>12}{'steps':>8}{'train s':>10}")
-    for name, r in results.items():
-        m = r["test"]["rollout_mse"]
-        print(
-            f"{name:<12}{m['1']:>12.3e}{m['8']:>12.3e}{r['train']['steps']:>8}"
-            f"{r['train']['wall_s']:>10.0f}"
-        )
-    print(f"No Context / PEACH at C=8: {n['8'] / p['8']:.2f}x   (paper: 35x; bar here: > 5x)")
-    print(
-        f"PEACH MSE at C=1 / C=8: {p['1'] / p['8']:.2f}   (bar: >= 1, more context must not hurt)"
-    )
+    runs, together = plan(own, extra)
+    todo = []
+    for run in runs:
+        if (run.run_dir / "metrics.json").exists():
+            print(f"{run.run_dir}/metrics.json exists: not training {run.name} again")
+        else:
+            todo.append(run)
+    batches = [todo] if together else [[r] for r in todo]
+    for batch in batches:
+        if batch and _train(batch):
+            return 1
+    results = {r.name: json.loads((r.run_dir / "metrics.json").read_text()) for r in runs}
+    print("\n" + report(results))
     return 0
 
 
