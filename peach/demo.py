@@ -7,10 +7,11 @@ trained on the CPU, then test rollout MSE at C = 1 and the largest tested C and 
 Standard (``make demo``, ~40 min): both runs train 2,000 steps side by side, one process and
 one thread each (two single-threaded processes used both cores best here).
 
-``long=true`` (``make demo-long``, ~85 min): PEACH trains 6,000 steps and No Context its
+``long=true`` (``make demo-long``, ~80 min): PEACH trains 6,000 steps and No Context its
 2,000 (by then it sits at the floor of any context-free model), one after the other with
-two threads each, so the long PEACH run keeps both cores once No Context is done. This is
-the budget at which PEACH reaches the 5x bar on this CPU (docs/results/deforming_block_demo.md).
+two threads each, so the long PEACH run keeps both cores once No Context is done. At this
+budget PEACH is near the 5x bar on this CPU: 5.23x on seed 0, 4.42x on seed 1
+(docs/results/deforming_block_demo.md).
 
 A status line reports progress every minute. Finished runs (with a ``metrics.json``) are not
 trained again, so the command is idempotent; overrides given here win over the demo's own.

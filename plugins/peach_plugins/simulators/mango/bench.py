@@ -1,7 +1,7 @@
 """Forward+backward timing of ``MangoSimulator`` on a Deforming-Block-sized synthetic batch.
 
-``python -m peach_plugins.simulators.mango.bench [--threads 1 2] [--sizes 128x15 64x5 ...]``
-(with ``plugins`` on the path).  The batch: B=1, T=52, a 9x9 triangulated block (81 nodes)
+``python -m peach_plugins.simulators.mango.bench [--threads 1 2] [--sizes 128x15 64x5 ...]
+[--compile blocks|rollout [--dynamic]]`` (with ``plugins`` on the path).  The batch: B=1, T=52, a 9x9 triangulated block (81 nodes)
 pushed by a 16-node scripted collider, mesh + collider + proximity edges (~570 directed).
 """
 
@@ -93,6 +93,13 @@ def main() -> None:
     ap.add_argument("--mlp-layers", type=int, default=2)
     ap.add_argument("--checkpoint", action="store_true")
     ap.add_argument("--bf16", action="store_true", help="CPU autocast to bfloat16")
+    ap.add_argument(
+        "--compile",
+        choices=["none", "blocks", "rollout"],
+        default="none",
+        help="torch.compile each MangoBlock, or the whole rollout (inductor, CPU)",
+    )
+    ap.add_argument("--dynamic", action="store_true", help="compile with dynamic shapes")
     args = ap.parse_args()
     target = block_scene()
     spec = ModelSpec(dim=2, n_params=1, n_frames=52, n_observed=26, n_points=512, latent_dim=128)
@@ -110,6 +117,11 @@ def main() -> None:
             checkpoint_blocks=args.checkpoint,
         )
         n_par = sum(p.numel() for p in sim.parameters())
+        if args.compile == "blocks":
+            for i, block in enumerate(sim.blocks):
+                sim.blocks[i] = torch.compile(block, dynamic=args.dynamic)
+        elif args.compile == "rollout":
+            sim.rollout = torch.compile(sim.rollout, dynamic=args.dynamic)
         row = [f"width {width:4d} blocks {n_blocks:3d} params {n_par / 1e6:6.3f}M"]
         for th in args.threads:
             torch.set_num_threads(th)
