@@ -1,7 +1,7 @@
 """Forward+backward timing of ``MangoSimulator`` on a Deforming-Block-sized synthetic batch.
 
 ``python -m peach_plugins.simulators.mango.bench [--threads 1 2] [--sizes 128x15 64x5 ...]
-[--compile blocks|rollout [--dynamic]]`` (with ``plugins`` on the path).  The batch: B=1, T=52, a 9x9 triangulated block (81 nodes)
+[--compile blocks|rollout [--dynamic]] [--profile]`` (with ``plugins`` on the path).  The batch: B=1, T=52, a 9x9 triangulated block (81 nodes)
 pushed by a 16-node scripted collider, mesh + collider + proximity edges (~570 directed).
 """
 
@@ -100,6 +100,9 @@ def main() -> None:
         help="torch.compile each MangoBlock, or the whole rollout (inductor, CPU)",
     )
     ap.add_argument("--dynamic", action="store_true", help="compile with dynamic shapes")
+    ap.add_argument(
+        "--profile", action="store_true", help="print the torch.profiler op table of the last size"
+    )
     args = ap.parse_args()
     target = block_scene()
     spec = ModelSpec(dim=2, n_params=1, n_frames=52, n_observed=26, n_points=512, latent_dim=128)
@@ -128,6 +131,12 @@ def main() -> None:
             ms = time_fwd_bwd(sim, target, latent, args.reps, args.bf16) * 1e3
             row.append(f"{th} thr {ms:8.1f} ms")
         print(" | ".join(row), flush=True)
+    if args.profile:
+        from torch.profiler import ProfilerActivity, profile
+
+        with profile(activities=[ProfilerActivity.CPU]) as prof:
+            time_fwd_bwd(sim, target, latent, args.reps, args.bf16)
+        print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=15))
 
 
 if __name__ == "__main__":
