@@ -123,10 +123,11 @@ def _train(runs: list[Run]) -> list[str]:
         out = (run.run_dir / "stdout.log").open("w")
         print("training:", " ".join(run.cmd[1:]), flush=True)
         procs.append((run, subprocess.Popen(run.cmd, stdout=out, stderr=subprocess.STDOUT)))
-    t0 = time.time()
+    t0 = next_report = time.time()
     while any(p.poll() is None for _, p in procs):
         time.sleep(5)
-        if int(time.time() - t0) % 60 < 5:
+        if time.time() >= next_report + 60:
+            next_report += 60
             status = " | ".join(f"{r.name}: {_progress(r.run_dir)}" for r, _ in procs)
             print(f"[{(time.time() - t0) / 60:5.1f} min] {status}", flush=True)
     failed = [r.name for r, p in procs if p.returncode != 0]
