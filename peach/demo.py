@@ -74,12 +74,11 @@ def parse_args(argv: list[str]) -> tuple[dict[str, str], list[str]]:
             own[k] = v
         else:
             extra.append(a)
-    if own["long"].lower() not in ("true", "false"):
+    own["long"] = own["long"].lower()
+    if own["long"] not in ("true", "false"):
         raise SystemExit(f"peach.demo: long must be true or false, got {own['long']!r}")
-    long = own["long"].lower() == "true"
-    own["long"] = str(long).lower()
     if own["runs_dir"] is None:
-        own["runs_dir"] = "runs/demo_long" if long else "runs/demo"
+        own["runs_dir"] = "runs/demo_long" if own["long"] == "true" else "runs/demo"
     return own, extra
 
 
@@ -117,12 +116,12 @@ def _progress(run_dir: Path) -> str:
 
 def _train(runs: list[Run]) -> list[str]:
     """Start ``runs`` together and wait for them; the names of those that failed."""
-    procs = []
+    procs, logs = [], []
     for run in runs:
         run.run_dir.mkdir(parents=True, exist_ok=True)
-        out = (run.run_dir / "stdout.log").open("w")
+        logs.append((run.run_dir / "stdout.log").open("w"))
         print("training:", " ".join(run.cmd[1:]), flush=True)
-        procs.append((run, subprocess.Popen(run.cmd, stdout=out, stderr=subprocess.STDOUT)))
+        procs.append((run, subprocess.Popen(run.cmd, stdout=logs[-1], stderr=subprocess.STDOUT)))
     t0 = next_report = time.time()
     while any(p.poll() is None for _, p in procs):
         time.sleep(5)
@@ -130,11 +129,12 @@ def _train(runs: list[Run]) -> list[str]:
             next_report += 60
             status = " | ".join(f"{r.name}: {_progress(r.run_dir)}" for r, _ in procs)
             print(f"[{(time.time() - t0) / 60:5.1f} min] {status}", flush=True)
-    failed = [r.name for r, p in procs if p.returncode != 0]
-    for r, p in procs:
-        if p.returncode != 0:
-            print(f"{r.name} failed; see {r.run_dir / 'stdout.log'}", file=sys.stderr)
-    return failed
+    for log in logs:
+        log.close()
+    failed = [r for r, p in procs if p.returncode != 0]
+    for r in failed:
+        print(f"{r.name} failed; see {r.run_dir / 'stdout.log'}", file=sys.stderr)
+    return [r.name for r in failed]
 
 
 def report(results: dict[str, dict]) -> str:
