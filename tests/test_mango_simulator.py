@@ -25,6 +25,7 @@ from peach_plugins.simulators.mango.graph_ops import (
     scatter_mean,
 )
 from peach_plugins.simulators.mango.time_embedding import SinusoidalTimeEmbedding
+from peach_plugins.simulators.mango.time_patch import TimePatchMerge, unpatch
 
 
 def make_sim(spec: ModelSpec, latent_dim: int = LATENT, seed: int = 0, **kw) -> MangoSimulator:
@@ -43,11 +44,11 @@ def test_is_a_simulator_and_output_shape():
     assert torch.isfinite(pred).all()
 
 
-@pytest.mark.parametrize("has_load", [False, True])
-def test_known_nodes_and_first_frame(has_load):
+@pytest.mark.parametrize("has_load,time_patch", [(False, 1), (True, 1), (False, 3)])
+def test_known_nodes_and_first_frame(has_load, time_patch):
     spec = make_spec(has_load)
     target = make_target(spec)
-    pred = make_sim(spec).rollout(target, latent_for())
+    pred = make_sim(spec, time_patch=time_patch).rollout(target, latent_for())
     x0 = target.mesh_pos[:, :1]
     nt = target.node_type
     clamped, collider = nt == 1, nt == 2
@@ -73,10 +74,11 @@ def test_rigid_body_moves_by_one_translation():
     assert (disp[0, -1, 0] - disp[1, -1, 0]).abs().amax() > 0
 
 
-@pytest.mark.parametrize("has_load", [False, True])
-def test_gradients_reach_every_parameter_and_the_latent(has_load):
+@pytest.mark.parametrize("has_load,time_patch", [(False, 1), (True, 1), (True, 3)])
+def test_gradients_reach_every_parameter_and_the_latent(has_load, time_patch):
     spec = make_spec(has_load)
-    check_gradients_reach_every_parameter_and_the_latent(make_sim(spec), spec)
+    sim = make_sim(spec, time_patch=time_patch)
+    check_gradients_reach_every_parameter_and_the_latent(sim, spec)
 
 
 def pad_target(target: TargetBatch, n_fake_nodes: int = 5, seed: int = 0) -> TargetBatch:
@@ -116,10 +118,10 @@ def pad_target(target: TargetBatch, n_fake_nodes: int = 5, seed: int = 0) -> Tar
     )
 
 
-@pytest.mark.parametrize("has_load", [False, True])
-def test_padding_does_not_change_real_nodes(has_load):
+@pytest.mark.parametrize("has_load,time_patch", [(False, 1), (True, 1), (True, 3)])
+def test_padding_does_not_change_real_nodes(has_load, time_patch):
     spec = make_spec(has_load)
-    sim = make_sim(spec)
+    sim = make_sim(spec, time_patch=time_patch)
     target = make_target(spec)
     latent = latent_for()
     ref = sim.rollout(target, latent)
@@ -264,7 +266,41 @@ def test_time_embedding():
     assert torch.linalg.matrix_rank(emb) > 16  # frames are well separated
 
 
-def test_overfits_one_batch():
+def test_time_patch_merge_and_unpatch():
+    """Latent frame k sees input frames k*p .. k*p+p-1 only; unpatch undoes the frame grouping."""
+    torch.manual_seed(0)
+    merge = TimePatchMerge(width=4, patch=3)
+    x = torch.randn(5, 8, 4, requires_grad=True)  # T = 8: the last patch is padded by 1 frame
+    y = merge(x)
+    assert y.shape == (5, 3, 4)
+    y[:, 1].sum().backward()
+    touched = x.grad.abs().sum((0, 2)) > 0
+    assert touched.tolist() == [False, False, False, True, True, True, False, False]
+    frames = torch.arange(9.0).view(1, 9, 1).expand(2, 9, 2)  # [R, T, D], frame t holds t
+    patched = frames.reshape(2, 3, 6)  # [R, T / p, p * D]
+    torch.testing.assert_close(unpatch(patched, 8, 3), frames[:, :8])
+    identity = TimePatchMerge(width=4, patch=1)
+    assert identity(x) is x and not list(identity.parameters())
+    with pytest.raises(ValueError, match="time_patch"):
+        TimePatchMerge(width=4, patch=0)
+
+
+def test_time_patch_one_keeps_the_plain_layout():
+    """p = 1 adds no parameters, so checkpoints from before the option still load."""
+    spec = make_spec()
+    plain = make_sim(spec).state_dict()
+    assert plain.keys() == make_sim(spec, time_patch=1).state_dict().keys()
+    patched = make_sim(spec, time_patch=2).state_dict()
+    assert set(patched) - set(plain) == {
+        "node_patch.mix.weight",
+        "node_patch.mix.bias",
+        "edge_patch.mix.weight",
+        "edge_patch.mix.bias",
+    }
+
+
+@pytest.mark.parametrize("time_patch", [1, 2])
+def test_overfits_one_batch(time_patch):
     """100 Adam steps fit a target the architecture can express far better than 'stay at x0'.
 
     Free nodes drift by a per-sample velocity read from the latent plus a term from the local
@@ -286,7 +322,7 @@ def test_overfits_one_batch():
     target = replace(target, mesh_pos=pos)
     stay = masked_rollout_mse(x0.expand_as(pos), target).item()
 
-    sim = make_sim(spec, width=32, n_blocks=2)
+    sim = make_sim(spec, width=32, n_blocks=2, time_patch=time_patch)
     opt = torch.optim.Adam(sim.parameters(), lr=3e-3)
     losses = []
     for _ in range(100):

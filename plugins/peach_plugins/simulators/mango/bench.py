@@ -1,7 +1,8 @@
 """Forward+backward timing of ``MangoSimulator`` on a Deforming-Block-sized synthetic batch.
 
 ``python -m peach_plugins.simulators.mango.bench [--threads 1 2] [--sizes 128x15 64x5 ...]
-[--compile blocks|rollout [--dynamic]] [--profile]`` (with ``plugins`` on the path).
+[--time-patch 1 2 4] [--compile blocks|rollout [--dynamic]] [--profile]`` (with ``plugins``
+on the path).
 The batch: B=1, T=52, a 9x9 triangulated block (81 nodes) pushed by a 16-node scripted
 collider, mesh + collider + proximity edges (~570 directed).
 """
@@ -93,6 +94,9 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--mlp-layers", type=int, default=2)
     ap.add_argument("--checkpoint", action="store_true")
+    ap.add_argument(
+        "--time-patch", type=int, nargs="+", default=[1], help="frames per latent frame"
+    )
     ap.add_argument("--bf16", action="store_true", help="CPU autocast to bfloat16")
     ap.add_argument(
         "--compile",
@@ -109,7 +113,8 @@ def main() -> None:
     spec = ModelSpec(dim=2, n_params=1, n_frames=52, n_observed=26, n_points=512, latent_dim=128)
     latent = torch.randn(1, 128, requires_grad=True)
     print(f"N={target.mesh_pos.shape[2]} E={target.edges.shape[2]} T={target.mesh_pos.shape[1]}")
-    for size in args.sizes:
+    runs = [(size, p) for size in args.sizes for p in args.time_patch]
+    for size, patch in runs:
         width, n_blocks = (int(v) for v in size.split("x"))
         torch.manual_seed(0)
         sim = MangoSimulator(
@@ -119,6 +124,7 @@ def main() -> None:
             n_blocks=n_blocks,
             mlp_layers=args.mlp_layers,
             checkpoint_blocks=args.checkpoint,
+            time_patch=patch,
         )
         n_par = sum(p.numel() for p in sim.parameters())
         if args.compile == "blocks":
@@ -126,7 +132,7 @@ def main() -> None:
                 sim.blocks[i] = torch.compile(block, dynamic=args.dynamic)
         elif args.compile == "rollout":
             sim.rollout = torch.compile(sim.rollout, dynamic=args.dynamic)
-        row = [f"width {width:4d} blocks {n_blocks:3d} params {n_par / 1e6:6.3f}M"]
+        row = [f"width {width:4d} blocks {n_blocks:3d} patch {patch} params {n_par / 1e6:6.3f}M"]
         for th in args.threads:
             torch.set_num_threads(th)
             ms = time_fwd_bwd(sim, target, latent, args.reps, args.bf16) * 1e3

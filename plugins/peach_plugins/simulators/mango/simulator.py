@@ -26,6 +26,7 @@ from peach_plugins.simulators.mango.blocks import MLP, MangoBlock
 from peach_plugins.simulators.mango.features import EdgeEncoder, NodeEncoder
 from peach_plugins.simulators.mango.graph_ops import flatten_graph
 from peach_plugins.simulators.mango.time_embedding import SinusoidalTimeEmbedding
+from peach_plugins.simulators.mango.time_patch import TimePatchMerge, unpatch
 
 RIGID = 3  # node type of rigid-body nodes (e.g. the trampoline ball)
 
@@ -38,7 +39,9 @@ class MangoSimulator(Simulator):
     each block in the backward pass (less memory, about one more forward of compute).
     ``normalize_inputs`` standardises velocities, loads and edge geometry with online
     normalisers fitted on the first ``normalizer_steps`` training rollouts (buffers, saved
-    with the weights).
+    with the weights).  ``time_patch`` (p) lets the blocks carry ceil(T / p) latent frames,
+    each mixing p input frames and decoding p output frames (``time_patch.py``): about p times
+    less compute in the blocks, for scenes whose motion is smooth over p frames.
     """
 
     def __init__(
@@ -55,6 +58,7 @@ class MangoSimulator(Simulator):
         output_scale: float | None = 1.0,
         normalize_inputs: bool = False,
         normalizer_steps: int = 1000,
+        time_patch: int = 1,
     ) -> None:
         super().__init__(spec, latent_dim)
         output_scale = spec.disp_scale if output_scale is None else output_scale
@@ -68,10 +72,13 @@ class MangoSimulator(Simulator):
             spec.n_node_types, latent_dim, spec.dim, spec.has_load, time_dim, width
         )
         self.edge_encoder = EdgeEncoder(spec.dim, time_dim, width)
+        self.time_patch = int(time_patch)
+        self.node_patch = TimePatchMerge(width, self.time_patch)
+        self.edge_patch = TimePatchMerge(width, self.time_patch)
         self.blocks = nn.ModuleList(
             MangoBlock(width, kernel_size, mlp_layers, activation) for _ in range(n_blocks)
         )
-        self.decoder = MLP(width, width, spec.dim, mlp_layers, activation)
+        self.decoder = MLP(width, width, spec.dim * self.time_patch, mlp_layers, activation)
         self.normalize_inputs = normalize_inputs
         if normalize_inputs:
             n_dyn = spec.dim * (2 if spec.has_load else 1)
@@ -114,6 +121,7 @@ class MangoSimulator(Simulator):
             edge_normalizer = self.edge_normalizer
         h = self.node_encoder(node_type, latent, velocity, load, temb)  # [M, T, W]
         e = self.edge_encoder(traj, edge_type, graph, temb, edge_normalizer, fit)  # [E', T, W]
+        h, e = self.node_patch(h), self.edge_patch(e)  # [M, T', W], [E', T', W]
         use_ckpt = self.checkpoint_blocks and torch.is_grad_enabled()
         for block in self.blocks:
             if use_ckpt:
@@ -121,7 +129,8 @@ class MangoSimulator(Simulator):
             else:
                 h, e = block(h, e, graph)
 
-        disp = self.decoder(h).view(B, N, T, D).transpose(1, 2) * self.output_scale  # [B, T, N, D]
+        disp = unpatch(self.decoder(h), T, self.time_patch)  # [M, T, D]
+        disp = disp.reshape(B, N, T, D).transpose(1, 2) * self.output_scale  # [B, T, N, D]
         disp = self.constrain_displacement(disp, target)
         return self.impose_known(x0 + disp, target)
 
