@@ -75,3 +75,14 @@ def test_submitit_local_launcher(tiny_data, tmp_path):
         f"hydra.sweep.dir={tmp_path}",
     )
     assert len(list(tmp_path.glob("*/metrics.json"))) == 1
+
+
+@pytest.mark.parametrize(
+    "scene,preset,patch",
+    [("deforming_block", "small", 4), ("deforming_block", "paper", 1), ("trampoline", "small", 1)],
+)
+def test_time_patch_comes_from_the_scene_sizes(scene, preset, patch):
+    """A scene sets its simulator's time patch per preset; scenes that set none get 1."""
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=[f"scene={scene}", f"preset={preset}"])
+    assert cfg.simulator.hparams.time_patch == patch

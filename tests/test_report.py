@@ -15,7 +15,7 @@ import pytest
 
 from peach.cli.report import main as cli_main
 from peach.report import build_report, pareto_front
-from peach.report.collect import collect
+from peach.report.collect import collect, size_label
 from peach.report.groups import group_runs
 from peach.report.latents import load_latents, pca2
 from peach.report.qualitative import frame_indices, load_qualitative
@@ -183,6 +183,16 @@ def test_tables_hold_mean_and_std_over_seeds(report):
     assert "| none | 8 | 0, 1 | 8.00e-03 ± 5.66e-03 (n=2) |" in abl
     stab = (report.out / "stability.md").read_text()
     assert "10 ± 0 (n=2)" in stab  # final / first step
+
+
+def test_size_label_names_widths_and_time_patch():
+    sizes = {"encoder_width": 64, "simulator_width": 48, "simulator_blocks": 8}
+    cfg = {"sizes": sizes, "simulator": {"hparams": {"time_patch": 1}}}
+    assert size_label(cfg, {}) == "enc64-sim48x8"
+    cfg["simulator"]["hparams"]["time_patch"] = 4
+    assert size_label(cfg, {}) == "enc64-sim48x8-t4"
+    assert size_label({"sizes": {**sizes, "simulator_time_patch": 2}}, {}) == "enc64-sim48x8-t2"
+    assert size_label(None, {"preset": "small"}) == "preset-small"
 
 
 def test_method_colours_identical_across_plots(report):

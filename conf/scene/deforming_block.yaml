@@ -15,6 +15,7 @@ sizes:
     points_per_frame: 32
     simulator_width: 16
     simulator_blocks: 1
+    simulator_time_patch: 1
     batch_size: 2
     max_steps: 4
     val_every: 2
@@ -31,6 +32,8 @@ sizes:
     points_per_frame: 128
     simulator_width: 48
     simulator_blocks: 8
+    simulator_time_patch: 4  # the block's motion is smooth over 4 frames: 3.4x less compute,
+                             # the same Oracle error at 2,000 steps (deforming_block_demo.md)
     batch_size: 2
     max_steps: 2000
     val_every: 200
@@ -47,6 +50,7 @@ sizes:
     points_per_frame: null
     simulator_width: 128
     simulator_blocks: 15
+    simulator_time_patch: 1  # MaNGO's layout, as the paper trains it
     batch_size: 1
     max_steps: 500000
     val_every: 5000

@@ -8,4 +8,5 @@ hparams:
   output_scale: null  # the training split's RMS displacement (ModelSpec.disp_scale); 1.0: unscaled
   normalize_inputs: true    # standardise velocities/loads and edge geometry (online, MGN-style;
                             # the class default false keeps older checkpoints loading)
-  time_patch: 1             # frames per latent frame in the blocks (time_patch.py)
+  # frames per latent frame in the blocks (time_patch.py); 1 where the scene sets none
+  time_patch: ${oc.select:sizes.simulator_time_patch,1}
