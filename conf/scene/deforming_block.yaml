@@ -35,8 +35,8 @@ sizes:
     simulator_time_patch: 4  # the block's motion is smooth over 4 frames: 3.4x less compute,
                              # the same Oracle error at 2,000 steps (deforming_block_demo.md)
     batch_size: 2
-    max_steps: 2000
-    val_every: 200
+    max_steps: 5000   # ~36 min of PEACH training at time_patch 4, what 2,000 steps took at 1
+    val_every: 500
     max_val_targets: 2
     max_test_targets: null
     sdf_queries: 128

@@ -52,6 +52,7 @@ LEGACY_DEFAULTS: dict[str, object] = {
     "simulator.hparams.output_scale": 1.0,
     "simulator.hparams.normalize_inputs": False,
     "trainer.targets_per_task": 1,
+    "simulator.hparams.time_patch": 1,
 }
 
 
