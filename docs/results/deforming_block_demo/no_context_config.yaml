@@ -99,6 +99,7 @@ simulator:
     time_dim: 32
     output_scale: null
     normalize_inputs: true
+    time_patch: 4
 aux:
   name: none
   losses: {}
@@ -106,9 +107,9 @@ augment:
   enabled: false
 method_name: no_context
 trainer:
-  max_steps: 2000
+  max_steps: 5000
   batch_size: 2
-  val_every: 200
+  val_every: 500
   lr: 0.002
   weight_decay: 0.0001
   lr_schedule: cosine
