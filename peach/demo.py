@@ -15,7 +15,9 @@ threads each, so the long PEACH run keeps both cores once No Context is done. It
 form (6,000 steps, the simulator at time_patch 1) gave 5.23x on seed 0 and 4.42x on seed 1.
 
 A status line reports progress every minute. Finished runs (with a ``metrics.json``) are not
-trained again, so the command is idempotent; overrides given here win over the demo's own.
+trained again, so the command is idempotent; a finished run whose saved ``config.yaml``
+differs from what the demo would train now (e.g. from before a change of defaults) is
+refused, naming the settings. Overrides given here win over the demo's own.
 """
 
 from __future__ import annotations
@@ -105,6 +107,38 @@ def plan(own: dict[str, str], extra: list[str]) -> tuple[list[Run], bool]:
     return runs, not long
 
 
+def config_mismatch(run: Run, limit: int = 5) -> list[str]:
+    """Settings where ``run``'s saved ``config.yaml`` differs from the config it would get now.
+
+    Compares resolved configs key by key (Hydra's own settings are not part of them), so a
+    run left from an older default, e.g. fewer steps, is not reported as the current demo.
+    """
+    import yaml
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from peach.paths import conf_dir
+
+    overrides = [a for a in run.cmd[1:] if not _key(a).startswith("hydra.")]
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
+        planned = OmegaConf.to_container(compose("train", overrides=overrides), resolve=True)
+    saved_path = run.run_dir / "config.yaml"
+    saved = yaml.safe_load(saved_path.read_text()) if saved_path.exists() else None
+    if not isinstance(saved, dict):
+        return [f"{saved_path} is missing or not a mapping"]
+    out: list[str] = []
+
+    def walk(a: object, b: object, prefix: str) -> None:
+        if isinstance(a, dict) and isinstance(b, dict):
+            for k in sorted(set(a) | set(b), key=str):
+                walk(a.get(k, "<unset>"), b.get(k, "<unset>"), f"{prefix}{k}.")
+        elif a != b and len(out) < limit:
+            out.append(f"{prefix[:-1]}: saved {b!r}, now {a!r}")
+
+    walk(planned, saved, "")
+    return out
+
+
 def _progress(run_dir: Path) -> str:
     path = run_dir / "csv" / "metrics.csv"
     if not path.exists():
@@ -176,10 +210,18 @@ def main(argv: list[str] | None = None) -> int:
     runs, together = plan(own, extra)
     todo = []
     for run in runs:
-        if (run.run_dir / "metrics.json").exists():
-            print(f"{run.run_dir}/metrics.json exists: not training {run.name} again")
-        else:
+        if not (run.run_dir / "metrics.json").exists():
             todo.append(run)
+            continue
+        stale = config_mismatch(run)
+        if stale:
+            print(
+                f"peach.demo: {run.run_dir} holds a finished {run.name} run of another "
+                f"configuration ({'; '.join(stale)}); remove it or pass another runs_dir=",
+                file=sys.stderr,
+            )
+            return 2
+        print(f"{run.run_dir}/metrics.json exists: not training {run.name} again")
     batches = [todo] if together else [[r] for r in todo]
     for batch in batches:
         if batch and _train(batch):

@@ -71,3 +71,7 @@ def test_tiny_demo_end_to_end(tiny_data, tmp_path):
     again = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0
     assert again.stdout.count("not training") == 2
+    # a finished run of another configuration is refused, not reported as this demo's
+    changed = subprocess.run(cmd + ["trainer.max_steps=3"], capture_output=True, text=True)
+    assert changed.returncode == 2
+    assert "another configuration" in changed.stderr and "trainer.max_steps" in changed.stderr

@@ -281,6 +281,7 @@ def test_time_patch_merge_and_unpatch():
     torch.testing.assert_close(unpatch(patched, 8, 3), frames[:, :8])
     identity = TimePatchMerge(width=4, patch=1)
     assert identity(x) is x and not list(identity.parameters())
+    assert merge(torch.zeros(0, 8, 4)).shape == (0, 3, 4)  # no edges at all
     with pytest.raises(ValueError, match="time_patch"):
         TimePatchMerge(width=4, patch=0)
 
@@ -288,9 +289,11 @@ def test_time_patch_merge_and_unpatch():
 def test_time_patch_one_keeps_the_plain_layout():
     """p = 1 adds no parameters, so checkpoints from before the option still load."""
     spec = make_spec()
-    plain = make_sim(spec).state_dict()
-    assert plain.keys() == make_sim(spec, time_patch=1).state_dict().keys()
+    plain = make_sim(spec, time_patch=1).state_dict()
+    assert not [k for k in plain if "patch" in k]
+    assert plain["decoder.tail.1.weight"].shape == (spec.dim, 16)  # one frame per latent frame
     patched = make_sim(spec, time_patch=2).state_dict()
+    assert patched["decoder.tail.1.weight"].shape == (2 * spec.dim, 16)
     assert set(patched) - set(plain) == {
         "node_patch.mix.weight",
         "node_patch.mix.bias",

@@ -191,7 +191,9 @@ def test_size_label_names_widths_and_time_patch():
     assert size_label(cfg, {}) == "enc64-sim48x8"
     cfg["simulator"]["hparams"]["time_patch"] = 4
     assert size_label(cfg, {}) == "enc64-sim48x8-t4"
-    assert size_label({"sizes": {**sizes, "simulator_time_patch": 2}}, {}) == "enc64-sim48x8-t2"
+    # a simulator without the option (MGN) gets no suffix from the scene's size
+    mgn = {"sizes": {**sizes, "simulator_time_patch": 4}, "simulator": {"hparams": {}}}
+    assert size_label(mgn, {}) == "enc64-sim48x8"
     assert size_label(None, {"preset": "small"}) == "preset-small"
 
 

@@ -362,7 +362,7 @@ def _stability(block, path: Path, warnings: list[str]) -> Stability | None:
 def size_label(config: dict | None, metrics: dict) -> str:
     """``enc64-sim48x8`` from the widths the run used (encoder/simulator ``hparams``, which a
     ``model_size`` override sets, else the scene's ``sizes``), ``-t4`` appended for a simulator
-    with ``time_patch`` 4; else ``preset-<name>``."""
+    whose ``hparams`` hold ``time_patch`` 4; else ``preset-<name>``."""
     sizes = _get(config, "sizes")
     if isinstance(sizes, dict):
         enc_h = _get(config, "encoder", "hparams") or {}
@@ -370,7 +370,7 @@ def size_label(config: dict | None, metrics: dict) -> str:
         enc = enc_h.get("token_dim", enc_h.get("width", sizes.get("encoder_width")))
         sim = sim_h.get("width", sizes.get("simulator_width"))
         blocks = sim_h.get("n_blocks", sizes.get("simulator_blocks"))
-        patch = sim_h.get("time_patch", sizes.get("simulator_time_patch"))
+        patch = sim_h.get("time_patch")  # not the scene's: simulators without patches ignore it
         parts = []
         if enc is not None:
             parts.append(f"enc{enc}")

@@ -33,10 +33,11 @@ class TimePatchMerge(nn.Module):
         if self.mix is None:
             return x
         R, T, W = x.shape
-        pad = n_patches(T, self.patch) * self.patch - T
+        n = n_patches(T, self.patch)
+        pad = n * self.patch - T
         if pad:
             x = F.pad(x.transpose(1, 2), (0, pad), mode="replicate").transpose(1, 2)
-        return self.mix(x.reshape(R, -1, self.patch * W))
+        return self.mix(x.reshape(R, n, self.patch * W))  # R may be 0 (a graph without edges)
 
 
 def unpatch(y: Tensor, n_frames: int, patch: int) -> Tensor:
