@@ -6,8 +6,8 @@ trained on the CPU, then test rollout MSE at C = 1 and the largest tested C and 
 
 Standard (``make demo``, ~40 min): both runs train the small size's 5,000 steps side by
 side, one process and one thread each (two single-threaded processes used both cores best
-here). Measured: PEACH 2.97e-4 at C = 8, No Context 1.11e-3, 3.75x (seed 0,
-docs/results/deforming_block_demo.md, session 8).
+here). Measured: PEACH 2.97e-4 at C = 8, No Context 1.11e-3, 3.75x on seed 0; 4.46x on
+seed 1 (docs/results/deforming_block_demo.md, session 8).
 
 ``long=true`` (``make demo-long``): PEACH trains 3x the steps (15,000) and No Context its
 5,000 (by then it sits at the floor of any context-free model), one after the other with two
