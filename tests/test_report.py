@@ -288,8 +288,8 @@ def test_bad_paths_exit_2_naming_the_path(tmp_path, capsys):
 
 
 def test_real_demo_runs(tmp_path):
-    """The demo's two 2,000-step runs, as committed: peach_metrics.json and
-    no_context_metrics.json side by side in one folder."""
+    """The demo's two runs, as committed: peach_metrics.json and no_context_metrics.json side
+    by side in one folder; the table holds their C = 8 test MSE."""
     demo = tmp_path / "demo_runs"
     demo.mkdir()
     for name in ("peach_metrics.json", "no_context_metrics.json"):
@@ -306,12 +306,14 @@ def test_real_demo_runs(tmp_path):
     assert "2 runs read" in index and "Ablations: not written" in index
     assert "Qualitative: not written — no run has a qualitative.npz" in index
     main = (out / "main_results.md").read_text()
-    assert _cell(main, "Deforming Block", "PEACH") == "5.74e-04 (n=1)"
-    assert _cell(main, "Deforming Block", "No Context") == "1.21e-03 (n=1)"
+    for label, name in (("PEACH", "peach"), ("No Context", "no_context")):
+        mse8 = json.loads((DEMO / f"{name}_metrics.json").read_text())["test"]["rollout_mse"]["8"]
+        assert _cell(main, "Deforming Block", label) == f"{mse8:.2e} (n=1)"
     for n in ("main_results", "context_size", "speed_accuracy", "stability"):
         assert (out / f"{n}.png").is_file()
     speed = (out / "speed_accuracy.md").read_text()
-    assert "170.4" in speed  # 61.86 ms encoding (C=8) + 108.572 ms rollout
+    sp = json.loads((DEMO / "peach_metrics.json").read_text())["speed"]
+    assert f"{sp['encode_ms']['8'] + sp['rollout_ms']:.1f}" in speed  # encoding (C=8) + rollout
 
 
 def _add_outputs(d: Path, stability="absent", latents=None) -> None:
