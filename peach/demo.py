@@ -118,6 +118,7 @@ def config_mismatch(run: Run, limit: int = 5) -> list[str]:
     from omegaconf import OmegaConf
 
     from peach.paths import conf_dir
+    from peach.report.collect import flatten_config
 
     overrides = [a for a in run.cmd[1:] if not _key(a).startswith("hydra.")]
     with initialize_config_dir(str(conf_dir()), version_base="1.3"):
@@ -126,17 +127,14 @@ def config_mismatch(run: Run, limit: int = 5) -> list[str]:
     saved = yaml.safe_load(saved_path.read_text()) if saved_path.exists() else None
     if not isinstance(saved, dict):
         return [f"{saved_path} is missing or not a mapping"]
-    out: list[str] = []
-
-    def walk(a: object, b: object, prefix: str) -> None:
-        if isinstance(a, dict) and isinstance(b, dict):
-            for k in sorted(set(a) | set(b), key=str):
-                walk(a.get(k, "<unset>"), b.get(k, "<unset>"), f"{prefix}{k}.")
-        elif a != b and len(out) < limit:
-            out.append(f"{prefix[:-1]}: saved {b!r}, now {a!r}")
-
-    walk(planned, saved, "")
-    return out
+    now, then = flatten_config(planned), flatten_config(saved)
+    differ = [
+        k for k in sorted(set(now) | set(then)) if now.get(k, "<unset>") != then.get(k, "<unset>")
+    ]
+    return [
+        f"{k}: saved {then.get(k, '<unset>')!r}, now {now.get(k, '<unset>')!r}"
+        for k in differ[:limit]
+    ]
 
 
 def _progress(run_dir: Path) -> str:

@@ -199,12 +199,13 @@ def collect(paths) -> Collection:
     return out
 
 
-def _flat(d: dict, prefix: str = "") -> dict[str, object]:
+def flatten_config(d: dict, prefix: str = "") -> dict[str, object]:
+    """A nested config as ``{"dotted.key": leaf value}``."""
     out: dict[str, object] = {}
     for k, v in d.items():
         key = f"{prefix}{k}"
         if isinstance(v, dict):
-            out.update(_flat(v, key + "."))
+            out.update(flatten_config(v, key + "."))
         else:
             out[key] = v
     return out
@@ -217,7 +218,7 @@ def _bookkeeping(key: str) -> bool:
 def _settings(cfg: dict | None) -> dict[str, object] | None:
     if cfg is None:
         return None
-    flat = {k: v for k, v in _flat(cfg).items() if not _bookkeeping(k)}
+    flat = {k: v for k, v in flatten_config(cfg).items() if not _bookkeeping(k)}
     for key, value in LEGACY_DEFAULTS.items():
         section = key.rsplit(".", 1)[0] + "."
         if key not in flat and any(k.startswith(section) for k in flat):
