@@ -5,6 +5,7 @@ lr: ${preset.lr}
 weight_decay: ${preset.weight_decay}
 lr_schedule: cosine                # cosine | constant
 grad_clip: 0.5                     # MaNGO's clipping
+ema_decay: null                    # weights' moving average for val/test (e.g. 0.999); null: off
 context_min: 1                     # C ~ U{context_min..context_max} per training batch
 context_max: ${sizes.context_max}
 targets_per_task: 1                # training targets per task, sharing one context encoding

@@ -53,6 +53,7 @@ LEGACY_DEFAULTS: dict[str, object] = {
     "simulator.hparams.normalize_inputs": False,
     "trainer.targets_per_task": 1,
     "simulator.hparams.time_patch": 1,
+    "trainer.ema_decay": None,
 }
 
 

@@ -18,6 +18,7 @@ from peach.data.normalize import Stats, compute_stats
 from peach.errors import ConfigError
 from peach.interfaces import ModelSpec
 from peach.registry import SCENES
+from peach.training.ema import ema_callback
 from peach.training.evaluate import (
     evaluate,
     measure_speed,
@@ -212,6 +213,9 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
         save_last=True,
     )
     callbacks = [ckpt]
+    ema = ema_callback(tr.get("ema_decay"))
+    if ema is not None:
+        callbacks.append(ema)
     if tr.progress:
         callbacks.append(RichProgressBar())
     loggers = _loggers(cfg, run_dir, tags)
