@@ -22,7 +22,7 @@ def test_standard_plan_trains_side_by_side_one_thread_each():
     assert nc["method"] == "no_context"
     for a in (peach, nc):
         assert a["num_threads"] == "1" and a["experiment"] == "demo"
-        assert "trainer.max_steps" not in a  # the scene's small size: 5,000 steps
+        assert "trainer.max_steps" not in a  # the scene's small size: 7,000 steps
     assert str(runs[0].run_dir).startswith("runs/demo/")
 
 

@@ -28,14 +28,14 @@ sizes:
     latent_dim: 64
     encoder_width: 64
     tokenizer_widths: [32, 64, 128]
-    frame_stride: 2
-    points_per_frame: 128
+    frame_stride: 4        # 7 frames of 64 points: the encoder costs ~3x less than 13 of 128,
+    points_per_frame: 64   # so 7,000 steps fit where 5,000 did (deforming_block_demo.md, session 9)
     simulator_width: 48
     simulator_blocks: 8
     simulator_time_patch: 4  # the block's motion is smooth over 4 frames: 3.4x less compute,
                              # the same Oracle error at 2,000 steps (deforming_block_demo.md)
     batch_size: 2
-    max_steps: 5000   # ~36 min of PEACH training at time_patch 4, what 2,000 steps took at 1
+    max_steps: 7000   # ~33 min of PEACH training, what 2,000 steps took before time patches
     val_every: 500
     max_val_targets: 2
     max_test_targets: null

@@ -15,6 +15,7 @@ scene:
       points_per_frame: 32
       simulator_width: 16
       simulator_blocks: 1
+      simulator_time_patch: 1
       batch_size: 2
       max_steps: 4
       val_every: 2
@@ -36,9 +37,10 @@ scene:
       points_per_frame: 128
       simulator_width: 48
       simulator_blocks: 8
+      simulator_time_patch: 4
       batch_size: 2
-      max_steps: 2000
-      val_every: 200
+      max_steps: 5000
+      val_every: 500
       max_val_targets: 2
       max_test_targets: null
       sdf_queries: 128
@@ -63,6 +65,7 @@ scene:
       points_per_frame: null
       simulator_width: 128
       simulator_blocks: 15
+      simulator_time_patch: 1
       batch_size: 1
       max_steps: 500000
       val_every: 5000
@@ -98,8 +101,8 @@ encoder:
     - 32
     - 64
     - 128
-    frame_stride: 2
-    points_per_frame: 128
+    frame_stride: 4
+    points_per_frame: 64
 aggregator:
   name: softmax
   hparams: {}
@@ -127,13 +130,14 @@ augment:
   enabled: false
 method_name: peach
 trainer:
-  max_steps: 5000
+  max_steps: 7000
   batch_size: 2
   val_every: 500
   lr: 0.002
   weight_decay: 0.0001
   lr_schedule: cosine
   grad_clip: 0.5
+  ema_decay: 0.998
   context_min: 1
   context_max: 8
   targets_per_task: 1
@@ -180,9 +184,10 @@ sizes:
   points_per_frame: 128
   simulator_width: 48
   simulator_blocks: 8
+  simulator_time_patch: 4
   batch_size: 2
-  max_steps: 2000
-  val_every: 200
+  max_steps: 5000
+  val_every: 500
   max_val_targets: 2
   max_test_targets: null
   sdf_queries: 128
