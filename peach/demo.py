@@ -4,15 +4,16 @@ trained on the CPU, then test rollout MSE at C = 1 and the largest tested C and 
     python -m peach.demo [data_dir=data] [jobs=2] [runs_dir=runs/demo] [long=false]
                          [preset=small] [peach-train overrides]
 
-Standard (``make demo``, ~40 min): both runs train the small size's 5,000 steps side by
+Standard (``make demo``, ~40 min): both runs train the small size's 7,000 steps side by
 side, one process and one thread each (two single-threaded processes used both cores best
-here). Measured: PEACH 2.97e-4 at C = 8, No Context 1.11e-3, 3.75x on seed 0; 4.46x on
-seed 1 (docs/results/deforming_block_demo.md, session 8).
+here), validated and tested on a 0.998 weight average. Measured: PEACH 2.27e-4 at C = 8,
+No Context 1.08e-3, 4.77x on seed 0; 4.77x on seed 1 (docs/results/deforming_block_demo.md,
+session 9).
 
-``long=true`` (``make demo-long``): PEACH trains 3x the steps (15,000) and No Context its
-5,000 (by then it sits at the floor of any context-free model), one after the other with two
-threads each, so the long PEACH run keeps both cores once No Context is done. Its session-7
-form (6,000 steps, the simulator at time_patch 1) gave 5.23x on seed 0 and 4.42x on seed 1.
+``long=true`` (``make demo-long``): PEACH trains 15,000 steps and No Context its 7,000 (by
+then it sits at the floor of any context-free model), one after the other with two threads
+each, so the long PEACH run keeps both cores once No Context is done. Its session-7 form
+(6,000 steps, the simulator at time_patch 1) gave 5.23x on seed 0 and 4.42x on seed 1.
 
 A status line reports progress every minute. Finished runs (with a ``metrics.json``) are not
 trained again, so the command is idempotent; a finished run whose saved ``config.yaml``
@@ -36,7 +37,7 @@ RUNS = (
     ("peach", ["method=peach", "aux=both", "augment=none"]),
     ("no_context", ["method=no_context", "augment=none"]),
 )
-# long=true: only PEACH gets more steps; No Context is at its floor well before its 5,000
+# long=true: only PEACH gets more steps; No Context is at its floor well before its 7,000
 LONG = {
     "peach": ["experiment_name=demo_long", "trainer.max_steps=15000", "trainer.val_every=1000"],
     "no_context": ["experiment_name=demo_long"],
