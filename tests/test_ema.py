@@ -37,12 +37,13 @@ def test_run_with_ema_checkpoints_the_average_and_resumes(tiny_data, tmp_path):
     floats = [k for k, v in avg.items() if v.is_floating_point()]
     # the tiny run takes 4 steps: an average of 0.5 lags behind the raw weights
     assert any(not torch.equal(avg[k], raw[k]) for k in floats)
+    assert int(last["averaging_state"]["n_averaged"]) == last["global_step"] == 4
     best = torch.load(run / "checkpoints" / "best.ckpt", map_location="cpu", weights_only=True)
     assert "current_model_state" in best and "averaging_state" in best
 
     resumed = tmp_path / "resumed"  # a fresh run dir: the finished one would be skipped
     shutil.copytree(run / "checkpoints", resumed / "checkpoints")
-    _train(
+    p = _train(
         tiny_data,
         resumed,
         "seed=3",
@@ -50,4 +51,5 @@ def test_run_with_ema_checkpoints_the_average_and_resumes(tiny_data, tmp_path):
         "trainer.max_steps=6",
         f"ckpt_path={resumed / 'checkpoints' / 'last.ckpt'}",
     )
+    assert "Found current_model_state" in p.stdout + p.stderr  # both states restored
     assert json.loads((resumed / "metrics.json").read_text())["train"]["steps"] == 6
