@@ -1,7 +1,7 @@
 # Two commands do everything on a fresh machine (Python 3.11):
 #   make demo   set up .venv and run the main job
 #   make test   set up .venv and run the test suite
-# make demo-long: PEACH 15,000 steps, No Context the demo's 7,000 (not yet timed at these defaults).
+# make demo-long: PEACH 20,000 steps, No Context the demo's 10,000 (not yet timed at these defaults).
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin

@@ -37,9 +37,9 @@ RUNS = (
     ("peach", ["method=peach", "aux=both", "augment=none"]),
     ("no_context", ["method=no_context", "augment=none"]),
 )
-# long=true: only PEACH gets more steps; No Context is at its floor well before its 7,000
+# long=true: only PEACH gets more steps; No Context is at its floor well before its 10,000
 LONG = {
-    "peach": ["experiment_name=demo_long", "trainer.max_steps=15000", "trainer.val_every=1000"],
+    "peach": ["experiment_name=demo_long", "trainer.max_steps=20000", "trainer.val_every=1000"],
     "no_context": ["experiment_name=demo_long"],
 }
 OWN = {"data_dir": "data", "jobs": "2", "runs_dir": None, "long": "false", "preset": "small"}

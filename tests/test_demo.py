@@ -22,15 +22,15 @@ def test_standard_plan_trains_side_by_side_one_thread_each():
     assert nc["method"] == "no_context"
     for a in (peach, nc):
         assert a["num_threads"] == "1" and a["experiment"] == "demo"
-        assert "trainer.max_steps" not in a  # the scene's small size: 7,000 steps
+        assert "trainer.max_steps" not in a  # the scene's small size: 10,000 steps
     assert str(runs[0].run_dir).startswith("runs/demo/")
 
 
-def test_long_plan_gives_peach_15000_steps_in_turn_with_two_threads():
+def test_long_plan_gives_peach_20000_steps_in_turn_with_two_threads():
     runs, together = plan(*parse_args(["long=true"]))
     assert not together
     peach, nc = (_args(r) for r in runs)
-    assert peach["trainer.max_steps"] == "15000"
+    assert peach["trainer.max_steps"] == "20000"
     assert "trainer.max_steps" not in nc
     assert peach["num_threads"] == nc["num_threads"] == "2"
     assert str(runs[0].run_dir).startswith("runs/demo_long/")

@@ -6,6 +6,7 @@ from dataclasses import replace
 
 import pytest
 import torch
+import torch.nn.functional as F
 from sim_cases import (
     LATENT,
     check_gradients_reach_every_parameter_and_the_latent,
@@ -284,6 +285,47 @@ def test_time_patch_merge_and_unpatch():
     assert merge(torch.zeros(0, 8, 4)).shape == (0, 3, 4)  # no edges at all
     with pytest.raises(ValueError, match="time_patch"):
         TimePatchMerge(width=4, patch=0)
+
+
+@pytest.mark.parametrize("patch", [1, 3, 4])
+def test_merge_linear_is_the_merge_of_the_linear(patch):
+    """The folded map equals merging the encoded frames, in value and in every gradient."""
+    torch.manual_seed(0)
+    merge = TimePatchMerge(width=6, patch=patch)
+    x = torch.randn(5, 10, 3, requires_grad=True)  # T = 10: p = 3 and 4 pad the last patch
+    weight = torch.randn(6, 3, requires_grad=True)
+    frame = torch.randn(10, 6, requires_grad=True)
+    static = torch.randn(5, 6, requires_grad=True)
+    leaves = [x, weight, frame, static, *merge.parameters()]
+    ref = merge(F.linear(x, weight) + frame + static[:, None])
+    out = merge.merge_linear(x, weight, frame, static)
+    torch.testing.assert_close(out, ref)
+    g = torch.randn_like(ref)
+    for a, b in zip(torch.autograd.grad(ref, leaves, g), torch.autograd.grad(out, leaves, g)):
+        torch.testing.assert_close(b, a)
+    empty = merge.merge_linear(torch.zeros(0, 10, 3), weight, frame, torch.zeros(0, 6))
+    assert empty.shape == (0, -(-10 // patch), 6)
+
+
+@pytest.mark.parametrize("has_load", [False, True])
+def test_encoders_fold_the_time_patch(has_load):
+    """The simulator's encoders with the merge folded in match encode-then-merge."""
+    from peach_plugins.simulators.mango import features
+
+    spec = make_spec(has_load=has_load)
+    sim = make_sim(spec, time_patch=3)
+    target = make_target(spec)
+    folded = sim.rollout(target, latent_for())
+
+    def unfolded(cls):  # encode every frame, then merge
+        plain = cls.forward
+        return lambda self, *args, patch, **kw: patch(plain(self, *args, **kw))
+
+    with pytest.MonkeyPatch.context() as mp:
+        for cls in (features.NodeEncoder, features.EdgeEncoder):
+            mp.setattr(cls, "forward", unfolded(cls))
+        reference = sim.rollout(target, latent_for())
+    torch.testing.assert_close(folded, reference)
 
 
 def test_time_patch_one_keeps_the_plain_layout():

@@ -297,3 +297,18 @@ def test_several_targets_per_task_share_one_context(tiny_data):
     assert split.target_task is None
     torch.testing.assert_close(model.losses(shared)["sim"], model.losses(split)["sim"])
     torch.testing.assert_close(model(shared), model(split))
+
+
+def test_optimiser_is_fused_adamw_with_the_schedule(tiny_data):
+    store = TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5")
+    model = _tiny_module(store, compute_stats(store), "peach")
+    model.optim = {"lr": 2e-3, "weight_decay": 1e-4, "max_steps": 10, "lr_schedule": "cosine"}
+    conf = model.configure_optimizers()
+    opt, sched = conf["optimizer"], conf["lr_scheduler"]["scheduler"]
+    assert isinstance(opt, torch.optim.AdamW) and opt.defaults["fused"]
+    assert opt.defaults["lr"] == 2e-3 and opt.defaults["weight_decay"] == 1e-4
+    assert sum(len(g["params"]) for g in opt.param_groups) == len(list(model.parameters()))
+    for _ in range(10):
+        opt.step()
+        sched.step()
+    assert opt.param_groups[0]["lr"] == pytest.approx(0.05 * 2e-3)  # cosine down to 5 %

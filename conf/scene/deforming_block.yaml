@@ -32,10 +32,10 @@ sizes:
     points_per_frame: 64   # so 7,000 steps fit where 5,000 did (deforming_block_demo.md, session 9)
     simulator_width: 48
     simulator_blocks: 8
-    simulator_time_patch: 4  # the block's motion is smooth over 4 frames: 3.4x less compute,
-                             # the same Oracle error at 2,000 steps (deforming_block_demo.md)
+    simulator_time_patch: 8  # 8-frame patches: a PEACH step ~25 % cheaper than at 4, and
+                             # 10,000 steps beat 8,000 at 4 (deforming_block_demo.md, session 10)
     batch_size: 2
-    max_steps: 7000   # ~33 min of PEACH training, what 2,000 steps took before time patches
+    max_steps: 10000  # ~33 min of PEACH training, what 2,000 steps took before time patches
     val_every: 500
     max_val_targets: 2
     max_test_targets: null

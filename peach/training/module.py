@@ -146,8 +146,14 @@ class PeachModule(L.LightningModule):
         self.log("val/rollout_mse", mse, batch_size=batch.task_id.numel(), prog_bar=True)
 
     def configure_optimizers(self):
+        params = list(self.parameters())
+        # the fused kernel: ~2x less optimiser time per CPU step than the foreach one
+        fused = all(p.device.type in ("cpu", "cuda") and p.is_floating_point() for p in params)
         opt = torch.optim.AdamW(
-            self.parameters(), lr=self.optim["lr"], weight_decay=self.optim["weight_decay"]
+            params,
+            lr=self.optim["lr"],
+            weight_decay=self.optim["weight_decay"],
+            fused=fused or None,
         )
         if self.optim.get("lr_schedule", "constant") == "cosine":
             sched = torch.optim.lr_scheduler.CosineAnnealingLR(

@@ -14,6 +14,7 @@ from torch import Tensor, nn
 
 from peach_plugins.nn.normalizer import OnlineNormalizer
 from peach_plugins.simulators.mango.graph_ops import FlatGraph, gather
+from peach_plugins.simulators.mango.time_patch import TimePatchMerge
 
 
 class SplitLinear(nn.Module):
@@ -78,17 +79,21 @@ class NodeEncoder(nn.Module):
         velocity: Tensor,  # [M, T, D]
         load: Tensor | None,  # [M, T, D]
         temb: Tensor,  # [T, time_dim]
+        patch: TimePatchMerge | None = None,
     ) -> Tensor:
+        """[M, T, W]; with ``patch``, that merge applied: [M, T', W]."""
         B, N = node_type.shape
         if bool(((node_type < 0) | (node_type >= self.n_node_types)).any()):
             raise ValueError(f"node_type outside [0, {self.n_node_types})")
         static = self.linear.lookup("type", node_type)  # [B, N, W]
         if self.latent_dim > 0:
             static = static + self.linear.project("latent", latent)[:, None]
-        static = (static + self.linear.bias).reshape(B * N, 1, -1)
+        static = (static + self.linear.bias).reshape(B * N, -1)
         dyn = velocity if load is None else torch.cat([velocity, load], dim=-1)
         frame = self.linear.project("time", temb)  # [T, W]
-        return self.linear.project("dyn", dyn) + frame + static
+        if patch is not None:
+            return patch.merge_linear(dyn, self.linear.weight("dyn"), frame, static)
+        return self.linear.project("dyn", dyn) + frame + static[:, None]
 
 
 class EdgeEncoder(nn.Module):
@@ -114,10 +119,12 @@ class EdgeEncoder(nn.Module):
         temb: Tensor,
         normalizer: OnlineNormalizer | None = None,
         fit: bool = False,
+        patch: TimePatchMerge | None = None,
     ) -> Tensor:
-        """``traj`` [M, T, D] input trajectory, ``edge_type`` [E'] of the kept edges;
-        ``normalizer`` standardises the [E, T, D + 1] relative positions and norms before the
-        Linear, after taking them into its statistics when ``fit``."""
+        """``traj`` [M, T, D] input trajectory, ``edge_type`` [E'] of the kept edges -> [E, T, W]
+        (with ``patch``, that merge applied: [E, T', W]); ``normalizer`` standardises the
+        [E, T, D + 1] relative positions and norms before the Linear, after taking them into
+        its statistics when ``fit``."""
         if bool(((edge_type < 0) | (edge_type >= self.N_EDGE_TYPES)).any()):
             raise ValueError(f"edge_type outside [0, {self.N_EDGE_TYPES})")
         rel = gather(traj, graph.src) - gather(traj, graph.dst)  # [E, T, D]
@@ -129,4 +136,6 @@ class EdgeEncoder(nn.Module):
         static = self.linear.lookup("type", edge_type) + self.linear.project("rel0", rel[:, 0])
         static = static + self.linear.bias  # [E, W]
         frame = self.linear.project("time", temb)  # [T, W]
+        if patch is not None:
+            return patch.merge_linear(rel, self.linear.weight("rel"), frame, static)
         return self.linear.project("rel", rel) + frame + static[:, None]

@@ -119,9 +119,11 @@ class MangoSimulator(Simulator):
         if self.normalize_inputs:
             velocity, load = self._normalize_dyn(velocity, load, target.node_mask, fit)
             edge_normalizer = self.edge_normalizer
-        h = self.node_encoder(node_type, latent, velocity, load, temb)  # [M, T, W]
-        e = self.edge_encoder(traj, edge_type, graph, temb, edge_normalizer, fit)  # [E', T, W]
-        h, e = self.node_patch(h), self.edge_patch(e)  # [M, T', W], [E', T', W]
+        # the encoders fold in the time-patch merge (time_patch.py): [M, T', W], [E', T', W]
+        h = self.node_encoder(node_type, latent, velocity, load, temb, patch=self.node_patch)
+        e = self.edge_encoder(
+            traj, edge_type, graph, temb, edge_normalizer, fit, patch=self.edge_patch
+        )
         use_ckpt = self.checkpoint_blocks and torch.is_grad_enabled()
         for block in self.blocks:
             if use_ckpt:
