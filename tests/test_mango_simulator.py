@@ -301,7 +301,8 @@ def test_merge_linear_is_the_merge_of_the_linear(patch):
     out = merge.merge_linear(x, weight, frame, static)
     torch.testing.assert_close(out, ref)
     g = torch.randn_like(ref)
-    for a, b in zip(torch.autograd.grad(ref, leaves, g), torch.autograd.grad(out, leaves, g)):
+    grads = torch.autograd.grad(ref, leaves, g), torch.autograd.grad(out, leaves, g)
+    for a, b in zip(*grads, strict=True):
         torch.testing.assert_close(b, a)
     empty = merge.merge_linear(torch.zeros(0, 10, 3), weight, frame, torch.zeros(0, 6))
     assert empty.shape == (0, -(-10 // patch), 6)
