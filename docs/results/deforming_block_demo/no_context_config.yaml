@@ -33,13 +33,13 @@ scene:
       - 32
       - 64
       - 128
-      frame_stride: 2
-      points_per_frame: 128
+      frame_stride: 4
+      points_per_frame: 64
       simulator_width: 48
       simulator_blocks: 8
-      simulator_time_patch: 4
+      simulator_time_patch: 8
       batch_size: 2
-      max_steps: 5000
+      max_steps: 10000
       val_every: 500
       max_val_targets: 2
       max_test_targets: null
@@ -102,7 +102,7 @@ simulator:
     time_dim: 32
     output_scale: null
     normalize_inputs: true
-    time_patch: 4
+    time_patch: 8
 aux:
   name: none
   losses: {}
@@ -110,7 +110,7 @@ augment:
   enabled: false
 method_name: no_context
 trainer:
-  max_steps: 7000
+  max_steps: 10000
   batch_size: 2
   val_every: 500
   lr: 0.002
@@ -160,13 +160,13 @@ sizes:
   - 32
   - 64
   - 128
-  frame_stride: 2
-  points_per_frame: 128
+  frame_stride: 4
+  points_per_frame: 64
   simulator_width: 48
   simulator_blocks: 8
-  simulator_time_patch: 4
+  simulator_time_patch: 8
   batch_size: 2
-  max_steps: 5000
+  max_steps: 10000
   val_every: 500
   max_val_targets: 2
   max_test_targets: null
