@@ -79,7 +79,7 @@ def test_submitit_local_launcher(tiny_data, tmp_path):
 
 @pytest.mark.parametrize(
     "scene,preset,patch",
-    [("deforming_block", "small", 4), ("deforming_block", "paper", 1), ("trampoline", "small", 1)],
+    [("deforming_block", "small", 8), ("deforming_block", "paper", 1), ("trampoline", "small", 1)],
 )
 def test_time_patch_comes_from_the_scene_sizes(scene, preset, patch):
     """A scene sets its simulator's time patch per preset; scenes that set none get 1."""
