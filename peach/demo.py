@@ -7,7 +7,7 @@ trained on the CPU, then test rollout MSE at C = 1 and the largest tested C and 
 Standard (``make demo``, ~35 min): both runs train the small size's 10,000 steps side by
 side, one process and one thread each (two single-threaded processes used both cores best
 here), validated and tested on a 0.998 weight average. Measured: PEACH 1.90e-4 at C = 8,
-No Context 1.068e-3, 5.62x on seed 0; 5.70x on seed 1 (docs/results/deforming_block_demo.md,
+No Context 1.068e-3, 5.62x on seed 0; 5.70x on seed 1, 5.62x on seed 2 (deforming_block_demo.md,
 session 10).
 
 ``long=true`` (``make demo-long``): PEACH trains 20,000 steps and No Context its 10,000 (by
