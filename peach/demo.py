@@ -4,20 +4,19 @@ trained on the CPU, then test rollout MSE at C = 1 and the largest tested C and 
     python -m peach.demo [data_dir=data] [jobs=2] [runs_dir=runs/demo] [long=false]
                          [preset=small] [peach-train overrides]
 
-Standard (``make demo``, ~35 min): both runs train the small size's 10,000 steps side by
-side, one process and one thread each (two single-threaded processes used both cores best
-here), validated and tested on a 0.998 weight average. Measured: PEACH 1.90e-4 at C = 8,
-No Context 1.068e-3, 5.62x on seed 0; 5.70x on seed 1, 5.62x on seed 2 (deforming_block_demo.md,
-session 10).
+Standard (``make demo``): both runs train the small size's 10,000 steps side by side, one
+process and one thread each (two single-threaded processes use two cores best), validated
+and tested on a 0.998 weight average: ~33 minutes once the data exist, ~40 with generating
+them. Measured on a 2-core CPU: PEACH 1.90e-4 at C = 8, No Context 1.068e-3, 5.62x on
+seed 0; 5.70x on seed 1, 5.62x on seed 2 (docs/results/deforming_block_demo.md).
 
 ``long=true`` (``make demo-long``): PEACH trains 20,000 steps and No Context its 10,000 (by
 then it sits at the floor of any context-free model), one after the other with two threads
-each, so the long PEACH run keeps both cores once No Context is done. Its session-7 form
-(6,000 steps, the simulator at time_patch 1) gave 5.23x on seed 0 and 4.42x on seed 1.
+each, so the long PEACH run keeps both cores once No Context is done (not timed).
 
 A status line reports progress every minute. Finished runs (with a ``metrics.json``) are not
 trained again, so the command is idempotent; a finished run whose saved ``config.yaml``
-differs from what the demo would train now (e.g. from before a change of defaults) is
+differs from what the demo would train (e.g. one made with other defaults) is
 refused, naming the settings. Overrides given here win over the demo's own.
 """
 

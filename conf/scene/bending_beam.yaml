@@ -5,8 +5,8 @@ dim: 2
 mgn_noise: 7.0e-4     # MeshGraphNets training noise (normalised coordinates; paper: 7e-4 for the Beam)
 collider_radius: 1.0  # collider-object graph edges (unused: the beam has no collider)
 
-# Model sizes per preset, set by hand (no sizing sweep on this scene yet): those of the
-# Deforming Block (docs/results/deforming_block_demo.md).
+# Model sizes per preset, set by hand (this scene has no sizing sweep): the Deforming Block's
+# widths (conf/scene/deforming_block.yaml).
 sizes:
   tiny:
     latent_dim: 16

@@ -28,14 +28,14 @@ sizes:
     latent_dim: 64
     encoder_width: 64
     tokenizer_widths: [32, 64, 128]
-    frame_stride: 4        # 7 frames of 64 points: the encoder costs ~3x less than 13 of 128,
-    points_per_frame: 64   # so 7,000 steps fit where 5,000 did (deforming_block_demo.md, session 9)
+    frame_stride: 4        # 7 observed frames of 64 points per context: the encoder costs ~3x
+    points_per_frame: 64   # less than on 13 frames of 128, at no measured loss of accuracy
     simulator_width: 48
     simulator_blocks: 8
-    simulator_time_patch: 8  # 8-frame patches: a PEACH step ~25 % cheaper than at 4, and
-                             # 10,000 steps beat 8,000 at 4 (deforming_block_demo.md, session 10)
+    simulator_time_patch: 8  # 7 latent frames in the blocks: a PEACH step ~25 % cheaper than
+                             # at 4, and lower error per minute of training
     batch_size: 2
-    max_steps: 10000  # ~33 min of PEACH training, what 2,000 steps took before time patches
+    max_steps: 10000  # ~33 min of PEACH training on 2 CPU cores (docs/results/deforming_block_demo.md)
     val_every: 500
     max_val_targets: 2
     max_test_targets: null

@@ -4,8 +4,8 @@ dim: 3
 mgn_noise: 5.0e-4     # MeshGraphNets training noise (normalised coordinates; paper: 5e-4)
 collider_radius: 1.0  # collider-object graph edges (this scene has no collider nodes)
 
-# Model sizes per preset, set by hand (no sizing sweep on this scene yet): the Deforming
-# Block sizes (docs/results/deforming_block_demo.md).
+# Model sizes per preset, set by hand (this scene has no sizing sweep): the Deforming Block's
+# widths (conf/scene/deforming_block.yaml).
 sizes:
   tiny:
     latent_dim: 16

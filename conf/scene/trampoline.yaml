@@ -5,8 +5,8 @@ dim: 3
 mgn_noise: 5.0e-4     # MeshGraphNets training noise (normalised coordinates; paper: 5e-4)
 collider_radius: 1.0  # ball-sheet graph edges: in-plane footprint + this many median edge lengths
 
-# Model sizes per preset, set by hand (no sizing sweep on this scene yet): the Deforming
-# Block sizes; ~1,360 nodes per graph (16x the block), so the small preset trains with one
+# Model sizes per preset, set by hand (this scene has no sizing sweep): the Deforming
+# Block's widths; ~1,360 nodes per graph (16x the block), so the small preset trains with one
 # task per batch (ms per step in docs/scenes/trampoline.md).
 sizes:
   tiny:

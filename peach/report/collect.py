@@ -2,8 +2,8 @@
 
 A report input is a run directory, a folder searched recursively (a sweep, several sweeps) or
 a metrics file itself. Every file whose name ends in ``metrics.json`` counts: the contract's
-``<run_dir>/metrics.json`` as well as the collected copies ``peach_metrics.json`` or
-``no_context_metrics.json`` kept side by side in one folder (``docs/results/...``).
+``<run_dir>/metrics.json`` as well as collected copies such as ``peach_seed0_metrics.json``
+and ``no_context_seed0_metrics.json`` kept side by side in one folder (``docs/results/...``).
 
 The run's resolved Hydra config supplies what ``metrics.json`` does not hold (model size,
 augmentation on/off, experiment name). It is ``config.yaml`` (or ``.hydra/config.yaml``) next to

@@ -33,7 +33,8 @@ def evaluate(
     n_context_max: int = 8,
     progress: bool = False,
 ) -> dict:
-    """Metrics on ``dataset`` (a test split); see DESIGN.md's ``metrics.json``."""
+    """Metrics on ``dataset`` (a test split): the ``test`` block of ``metrics.json``
+    (docs/training.md, "metrics.json")."""
     model.eval()
     rollout = {}
     per_step = None

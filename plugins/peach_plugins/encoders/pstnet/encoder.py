@@ -1,8 +1,8 @@
 """PSTNet baseline encoder: point spatio-temporal convolutions on the observed frame sequence.
 
 Each context trajectory (K observed frames of P points in D = 2 or 3 dims) is a sequence of
-point clouds; four PST convolutions (``pst_conv.PSTConv``) follow the table of the paper's
-baseline (FACTS.md, "PSTNet (baseline encoder)"), r = ``radius``:
+point clouds; four PST convolutions (``pst_conv.PSTConv``) follow the 4-layer variant the
+paper uses as its baseline (after the official PSTNet implementation), r = ``radius``:
 
     layer  in -> mid -> out     radius  temporal kernel  spatial stride  temporal stride  padding
     1      0  -> 16  -> 32      r       1                2               1                (0, 0)

@@ -58,7 +58,7 @@ class BendingBeam(Scene):
             n_sdf_queries=32,
             options={"mesh_scale": 2.5, "steps_per_frame": 1},
         ),
-        # the CPU benchmark scale (SCENES.md): ~15 min with jobs=2
+        # the CPU benchmark scale: ~10 min with jobs=2 on an idle 2-core machine
         "small": ScenePreset(
             tasks={"train": 48, "val": 8, "test": 8},
             trajectories_per_task=10,

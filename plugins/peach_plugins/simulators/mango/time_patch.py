@@ -10,8 +10,9 @@ emits ``p`` frames of displacement from each latent frame (like ViT's patches, o
 The encoders are linear in their per-frame inputs and the merge is linear too, so
 ``TimePatchMerge.merge_linear`` folds the two into one map on the raw inputs: the encoded
 [E, T, W] per-frame tensor (and its gradient) is never built.  That is the same function
-with the same parameters; on the Deforming Block at p = 4 it takes ~10 % off the
-simulator's forward+backward (docs/results/deforming_block_demo.md, session 10).
+with the same parameters; on a Deforming-Block-sized batch (width 48 x 8 blocks, one thread)
+it takes ~10 % off the simulator's forward+backward at p = 4 and ~40 % at p = 8, against
+merging after the per-frame encoders.
 """
 
 from __future__ import annotations
