@@ -11,6 +11,7 @@ data_dir: data           # datasets go to <data_dir>/<scene>/<preset>/<split>.h5
 seed: 0                  # fixes every task and trajectory, whatever `jobs` is
 jobs: 2                  # worker processes
 progress: true
+verify: false            # true: check every split file (checksums, shapes, values), generate nothing
 
 hydra:
   run:
@@ -24,6 +25,7 @@ hydra:
       peach-data: generate a scene's train/val/test datasets (HDF5, format_version 1).
       Usage: peach-data scene=<name> preset=<tiny|small|paper> data_dir=<dir> [seed=0] [jobs=2]
       Resumable: rerun the same command after an interruption.
+      Check existing files: peach-data scene=<name> preset=<p> data_dir=<dir> verify=true
     footer: ""
     template: |
       ${hydra.help.header}

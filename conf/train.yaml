@@ -21,7 +21,8 @@ seed: 0
 data_dir: data            # datasets live in <data_dir>/<scene>/<preset.data>/<split>.h5
 data_jobs: 2              # processes used to build missing data
 experiment_name: default  # groups runs in wandb and in runs/
-ckpt_path: null           # resume a killed run from this checkpoint
+ckpt_path: null           # resume from this local checkpoint (default: the run's own last.ckpt)
+resume: true              # a killed run of the same configuration continues from its last.ckpt
 num_threads: 1            # torch intra-op threads (1 was fastest on the 2-core CPU)
 jobs: 2                   # parallel jobs of a sweep with the joblib launcher (experiments)
 skip_existing: true       # a run whose metrics.json exists is not trained again
@@ -32,7 +33,8 @@ sizes: ${scene.sizes.${preset.name}}
 
 hydra:
   run:
-    dir: runs/${experiment_name}/${scene.name}/${hydra:runtime.choices.method}_aux-${hydra:runtime.choices.aux}_seed${seed}
+    # readable name + any other override (peach/training/identity.py: run_suffix)
+    dir: runs/${experiment_name}/${scene.name}/${hydra:runtime.choices.method}_aux-${hydra:runtime.choices.aux}_seed${seed}${peach_run_suffix:${hydra:job.override_dirname}}
   # No timestamp: re-running a sweep finds its finished jobs and skips them.
   sweep:
     dir: multirun/${experiment_name}
@@ -42,7 +44,8 @@ hydra:
     config:
       override_dirname:
         exclude_keys: [experiment, data_dir, data_jobs, jobs, logger, trainer.progress,
-                       skip_existing, num_threads, hydra.sweep.dir]
+                       skip_existing, num_threads, hydra.sweep.dir, hydra.run.dir, ckpt_path,
+                       resume, experiment_name]
   job_logging:
     root:
       level: INFO

@@ -312,7 +312,7 @@ def test_real_demo_runs(tmp_path):
     for n in ("main_results", "context_size", "speed_accuracy", "stability"):
         assert (out / f"{n}.png").is_file()
     speed = (out / "speed_accuracy.md").read_text()
-    sp = json.loads((DEMO / "peach_metrics.json").read_text())["speed"]
+    sp = json.loads((DEMO / "peach_seed0_metrics.json").read_text())["speed"]
     assert f"{sp['encode_ms']['8'] + sp['rollout_ms']:.1f}" in speed  # encoding (C=8) + rollout
 
 

@@ -1,6 +1,7 @@
 max_steps: ${sizes.max_steps}
 batch_size: ${sizes.batch_size}
 val_every: ${sizes.val_every}      # optimiser steps between validations
+checkpoint_every: ${.val_every}    # steps between writes of checkpoints/last.ckpt (and the last step)
 lr: ${preset.lr}
 weight_decay: ${preset.weight_decay}
 lr_schedule: cosine                # cosine | constant

@@ -14,9 +14,32 @@ from peach.paths import conf_dir
 from peach.registry import SCENES
 
 
-def run(cfg: DictConfig) -> dict:
-    from peach.data.generate import generate
+def verify(cfg: DictConfig) -> dict:
+    """Check every split of the configured dataset; the first fault raises ``DataError``."""
+    from peach.data.format import split_path
+    from peach.data.verify import verify_file
+    from peach.errors import DataError
 
+    scene, preset = str(cfg.scene.name), str(cfg.preset.data)
+    splits = list(SCENES.get(scene)().preset(preset).tasks)
+    report = {}
+    for split in splits:
+        path = split_path(cfg.data_dir, scene, preset, split)
+        if not path.exists():
+            raise DataError(f"{path} does not exist (generate it: drop verify=true)")
+        report[split] = {"file": str(path), **verify_file(path, scene=scene, preset=preset)}
+    return {"verified": report}
+
+
+def run(cfg: DictConfig) -> dict:
+    from omegaconf import OmegaConf
+
+    from peach.data.generate import generate
+    from peach.settings import check_data
+
+    check_data(OmegaConf.to_container(cfg, resolve=True))
+    if cfg.get("verify", False):
+        return verify(cfg)
     return generate(
         scene_name=str(cfg.scene.name),
         preset_name=str(cfg.preset.data),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import sys
 from pathlib import Path
 
@@ -35,21 +36,40 @@ def register_plugin_configs() -> None:
                 )
 
 
+def _discard_hydra_only_dir(run_dir: Path) -> None:
+    """Remove ``run_dir`` when it holds nothing but what Hydra wrote before the settings were
+    checked, so a refused command leaves no run directory behind."""
+    if not run_dir.is_dir():
+        return
+    entries = list(run_dir.iterdir())
+    if all(e.name == ".hydra" or (e.is_file() and e.suffix == ".log") for e in entries):
+        shutil.rmtree(run_dir, ignore_errors=True)
+
+
 @hydra.main(config_path=str(conf_dir()), config_name="train", version_base="1.3")
 def _main(cfg: DictConfig) -> float | None:
     from hydra.core.hydra_config import HydraConfig
 
     from peach.training.module import NonFiniteLossError
-    from peach.training.run import train_and_evaluate
+    from peach.training.run import plan_run, train_and_evaluate
 
     run_dir = Path(HydraConfig.get().runtime.output_dir)
-    done = run_dir / "metrics.json"
-    if cfg.skip_existing and done.exists():
-        print(f"peach-train: {done} exists, skipping (skip_existing=false retrains)")
-        return json.loads(done.read_text())["test"]["rollout_mse"].get("8")
     multirun = HydraConfig.get().mode.name == "MULTIRUN"
     try:
-        metrics = train_and_evaluate(cfg, run_dir)
+        plan = plan_run(cfg, run_dir)
+    except PeachError as exc:
+        _discard_hydra_only_dir(run_dir)
+        if multirun:  # the launcher goes on with the other jobs
+            raise
+        print(f"peach-train: error: {exc}", file=sys.stderr)
+        sys.exit(2)
+    if plan.action == "skip":
+        done = run_dir / "metrics.json"
+        print(f"peach-train: {done} exists with this configuration, skipping "
+              "(skip_existing=false retrains)")
+        return json.loads(done.read_text())["test"]["rollout_mse"].get("8")
+    try:
+        metrics = train_and_evaluate(cfg, run_dir, plan)
     except Exception as exc:
         if multirun:  # the launcher goes on with the other jobs and reports this one
             (run_dir / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
@@ -65,6 +85,13 @@ def _main(cfg: DictConfig) -> float | None:
 
 
 def main() -> None:
+    from omegaconf import OmegaConf
+
+    from peach.training.identity import run_suffix
+
+    # the run directory's name carries the overrides it does not spell out (identity.py)
+    if not OmegaConf.has_resolver("peach_run_suffix"):
+        OmegaConf.register_new_resolver("peach_run_suffix", run_suffix)
     register_plugin_configs()
     _main()
 

@@ -32,12 +32,13 @@ class TaskStore:
         scene: str | None = None,
         dim: int | None = None,
         cache: bool = True,
+        preset: str | None = None,
         cache_bytes: int = 4 << 30,
     ) -> None:
         self.path = Path(path)
         if not self.path.exists():
             raise DataError(f"dataset file {self.path} does not exist")
-        self.attrs = check_file(self.path, scene=scene, dim=dim)
+        self.attrs = check_file(self.path, scene=scene, dim=dim, preset=preset)
         self.cache, self.cache_bytes, self._cached_bytes = cache, int(cache_bytes), 0
         self._file: h5py.File | None = None
         self._traj: dict[tuple[int, int], dict[str, np.ndarray]] = {}
@@ -192,6 +193,7 @@ class EpisodeSampler(Sampler[list[Episode]]):
             raise ConfigError(f"trainer.targets_per_task must be >= 1, got {targets_per_task}")
         self.targets_per_task = targets_per_task
         self.epoch = 0
+        self.skip = 0  # batches of the next epoch already trained (a run resumed mid-epoch)
         fewest = min(store.n_traj(i) for i in range(store.n_tasks))
         need = c_max + targets_per_task
         if need > fewest:
@@ -204,9 +206,15 @@ class EpisodeSampler(Sampler[list[Episode]]):
     def __len__(self) -> int:
         return -(-self.store.n_tasks // self.batch_size)
 
+    def start_at(self, step: int) -> None:
+        """Continue a run from optimiser step ``step``: the next iteration yields the batches
+        an uninterrupted run would have trained on from there (one batch per step)."""
+        self.epoch, self.skip = divmod(int(step), len(self))
+
     def __iter__(self) -> Iterator[list[Episode]]:
         rng = np.random.default_rng([self.seed, self.epoch])
         self.epoch += 1
+        skip, self.skip = self.skip, 0
         order = rng.permutation(self.store.n_tasks)
         for b in range(len(self)):
             C = int(rng.integers(self.c_min, self.c_max + 1))
@@ -217,7 +225,8 @@ class EpisodeSampler(Sampler[list[Episode]]):
                 ctx = tuple(int(x) for x in perm[1 : C + 1])
                 extra = tuple(int(x) for x in perm[C + 1 : C + k])
                 batch.append(Episode(int(i), ctx, int(perm[0]), extra))
-            yield batch
+            if b >= skip:  # skipped batches still draw, so the rest of the epoch is unchanged
+                yield batch
 
 
 def eval_episodes(

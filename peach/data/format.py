@@ -104,12 +104,21 @@ def read_root_attrs(path: str | Path) -> dict[str, Any]:
 
 
 def check_file(
-    path: str | Path, scene: str | None = None, dim: int | None = None
+    path: str | Path,
+    scene: str | None = None,
+    dim: int | None = None,
+    preset: str | None = None,
 ) -> dict[str, Any]:
-    """Root attributes of a dataset file, refusing another version, scene or dimension."""
+    """Root attributes of a dataset file, refusing another version, scene, dimension or
+    preset (files from before the ``preset`` attribute pass that check)."""
     attrs = read_root_attrs(path)
     if scene is not None and attrs["scene"] != scene:
         raise DataError(f"{path}: holds scene {attrs['scene']!r}, the config asks for {scene!r}")
     if dim is not None and int(attrs["dim"]) != dim:
         raise DataError(f"{path}: dim={int(attrs['dim'])}, the config's scene has dim={dim}")
+    if preset is not None and "preset" in attrs and str(attrs["preset"]) != preset:
+        raise DataError(
+            f"{path}: holds preset {str(attrs['preset'])!r}, the config asks for {preset!r} "
+            "(a file copied between preset folders?)"
+        )
     return attrs

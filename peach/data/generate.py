@@ -10,6 +10,7 @@ from (seed, split, task, trajectory), so the data do not depend on ``jobs``.
 
 from __future__ import annotations
 
+import errno
 import fcntl
 import json
 import os
@@ -69,9 +70,35 @@ class _Unit:
 _WORKER_SCENES: dict[str, Scene] = {}
 
 
+def _exit_with_parent() -> None:
+    """Ask Linux to send SIGTERM when the parent dies (a SIGKILL of ``peach-data`` alone)."""
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        libc.prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):  # not Linux: workers end when their pipe closes
+        pass
+    if os.getppid() == 1:  # the parent died before the request took effect
+        os._exit(1)
+
+
 def _worker_init() -> None:
     # The parent handles Ctrl-C; workers finish the trajectory in hand so nothing is torn.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent()
+
+
+def disk_full(exc: BaseException) -> bool:
+    return isinstance(exc, OSError) and exc.errno in (errno.ENOSPC, errno.EDQUOT)
+
+
+def _no_space(path: Path, need: int | None = None) -> DataError:
+    more = f" (needs about {need / 2**20:.0f} MiB)" if need else ""
+    return DataError(
+        f"no space left on the device for {path}{more}; nothing was written under a final "
+        "name: free space and rerun the same command to resume"
+    )
 
 
 def _run_unit(scene_name: str, preset_name: str, seed: int, unit: _Unit, out: str) -> float:
@@ -89,8 +116,14 @@ def _run_unit(scene_name: str, preset_name: str, seed: int, unit: _Unit, out: st
     path = Path(out)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.stem + ".tmp.npz")
-    np.savez(tmp, **record)
-    os.replace(tmp, path)
+    try:
+        np.savez(tmp, **record)
+        os.replace(tmp, path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        if disk_full(exc):
+            raise _no_space(path) from None
+        raise
     return time.perf_counter() - t0
 
 
@@ -136,8 +169,34 @@ def _assemble(
     staging: Path,
     final: Path,
 ) -> None:
-    """Stream one split's trajectories from the staging area into its HDF5 file."""
+    """Stream one split's trajectories from the staging area into its HDF5 file.
+
+    HDF5 can crash the process on a full disk instead of raising, so the space the staged
+    trajectories take (an upper bound of the compressed file) is checked before writing.
+    """
     tmp = final.with_name(final.name + ".tmp")
+    need = sum(p.stat().st_size for p in staging.rglob("*.npz")) + (1 << 20)
+    if shutil.disk_usage(final.parent).free < need:
+        raise _no_space(final, need)
+    try:
+        _write_split(scene, preset_name, preset, seed, split, staging, tmp)
+    except BaseException as exc:
+        tmp.unlink(missing_ok=True)
+        if disk_full(exc):
+            raise _no_space(final, need) from None
+        raise
+    os.replace(tmp, final)
+
+
+def _write_split(
+    scene: Scene,
+    preset_name: str,
+    preset: ScenePreset,
+    seed: int,
+    split: str,
+    staging: Path,
+    tmp: Path,
+) -> None:
     with h5py.File(tmp, "w") as f:
         f.attrs.update(
             format_version=FORMAT_VERSION,
@@ -158,8 +217,8 @@ def _assemble(
                 with np.load(staging / task_name(i) / f"{traj_name(j)}.npz") as rec:
                     tg = g.create_group(traj_name(j))
                     for key in rec.files:
-                        tg.create_dataset(key, data=rec[key], compression="lzf")
-    os.replace(tmp, final)
+                        # fletcher32: a flipped byte fails the read (peach.data.verify)
+                        tg.create_dataset(key, data=rec[key], compression="lzf", fletcher32=True)
 
 
 def generate(
@@ -206,7 +265,7 @@ def _generate_locked(
     for split in preset.tasks:
         final = split_path(data_dir, scene_name, preset_name, split)
         if final.exists():
-            attrs = check_file(final, scene=scene_name, dim=scene.dim)
+            attrs = check_file(final, scene=scene_name, dim=scene.dim, preset=preset_name)
             if int(attrs["seed"]) != seed:
                 raise DataError(
                     f"{final} was generated with seed {int(attrs['seed'])}, this run asks for "
@@ -304,6 +363,12 @@ def _run_all(
                     for fut in finished:
                         unit_seconds.append(fut.result())
                         bar.update()
+            except OSError as exc:
+                for fut in pending:
+                    fut.cancel()
+                if disk_full(exc):
+                    raise _no_space(staging) from None
+                raise
             except BaseException:
                 for fut in pending:
                     fut.cancel()

@@ -121,11 +121,6 @@ class PeachModule(L.LightningModule):
     def transfer_batch_to_device(self, batch: Any, device: torch.device, dataloader_idx: int):
         return batch.to(device)
 
-    def on_train_epoch_start(self) -> None:
-        sampler = getattr(self.trainer.train_dataloader, "batch_sampler", None)
-        if hasattr(sampler, "epoch"):
-            sampler.epoch = self.current_epoch  # same order after a resume
-
     def training_step(self, batch: TaskBatch, batch_idx: int) -> Tensor:
         if self.augment.enabled:
             batch = replace(batch, context=self.augment(batch.context))

@@ -6,6 +6,7 @@ import json
 import logging
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -96,18 +97,75 @@ def model_config(cfg: DictConfig) -> dict:
     }
 
 
-def _loggers(cfg: DictConfig, run_dir: Path, tags: dict):
+def effective_method(cfg: DictConfig) -> str:
+    """``method_name``, or ``<method>+encoder=<name>`` (and/or simulator) where the command line
+    swapped the component that defines the method, so metrics never claim a method that did
+    not run."""
+    import yaml
+
+    from peach.paths import conf_dir
+
+    name = str(cfg.method_name)
+    path = conf_dir() / "method" / f"{name}.yaml"
+    declared: dict[str, str] = {}
+    if path.exists():
+        for item in (yaml.safe_load(path.read_text()) or {}).get("defaults", []):
+            if isinstance(item, dict):
+                for k, v in item.items():
+                    declared[k.replace("override", "").strip(" /")] = str(v)
+    swapped = [
+        f"{g}={cfg[g].name}"
+        for g in ("encoder", "simulator")
+        if g in declared and str(cfg[g].name) != declared[g]
+    ]
+    return "+".join([name, *swapped])
+
+
+def _read_csv_history(path: Path, before_step: int) -> tuple[list[str], list[dict]]:
+    """Header and rows of a CSV log written before ``before_step`` (what a resume keeps)."""
+    import csv
+
+    if not path.exists():
+        return [], []
+    with path.open(newline="") as f:
+        reader = csv.DictReader(f)
+        rows = [r for r in reader if r.get("step") and int(float(r["step"])) < before_step]
+        return list(reader.fieldnames or []), rows
+
+
+def _loggers(cfg: DictConfig, run_dir: Path, tags: dict, resume_step: int | None = None):
     from lightning.pytorch.loggers import CSVLogger
 
     loggers = []
     if cfg.logger.csv:
-        loggers.append(CSVLogger(save_dir=str(run_dir), name="csv", version=""))
+        csv_logger = CSVLogger(save_dir=str(run_dir), name="csv", version="")
+        fields, rows = (
+            _read_csv_history(Path(csv_logger.log_dir) / "metrics.csv", resume_step)
+            if resume_step is not None
+            else ([], [])
+        )
+        writer = csv_logger.experiment  # creating the writer deletes the old file
+        if rows:  # a resumed run continues the history instead of starting it over
+            import csv
+
+            with open(writer.metrics_file_path, "w", newline="") as f:
+                w = csv.DictWriter(f, fieldnames=fields)
+                w.writeheader()
+                w.writerows(rows)
+            writer.metrics_keys = sorted(fields)
+        loggers.append(csv_logger)
     if cfg.logger.wandb:
         mode = os.environ.get("WANDB_MODE", "offline")
         if mode not in ("online", "disabled"):
             os.environ["WANDB_MODE"] = mode = "offline"  # never touch the network unasked
         from lightning.pytorch.loggers import WandbLogger
 
+        # one wandb run per run directory: a resumed run continues it
+        id_file = run_dir / "wandb_id.txt"
+        if resume_step is None or not id_file.exists():
+            import uuid
+
+            atomic_write_text(id_file, uuid.uuid4().hex[:12])
         loggers.append(
             WandbLogger(
                 project=str(cfg.logger.project),
@@ -116,6 +174,8 @@ def _loggers(cfg: DictConfig, run_dir: Path, tags: dict):
                 offline=mode != "online",
                 group=str(cfg.experiment_name),
                 name=run_dir.name,
+                id=id_file.read_text().strip(),
+                resume="allow",
                 tags=[f"{k}:{v}" for k, v in tags.items()],
                 config=OmegaConf.to_container(cfg, resolve=True),
                 job_type="train",
@@ -124,33 +184,69 @@ def _loggers(cfg: DictConfig, run_dir: Path, tags: dict):
     return loggers
 
 
-def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
-    import lightning as L
-    from lightning.pytorch.callbacks import ModelCheckpoint, RichProgressBar
+@dataclass(frozen=True)
+class RunPlan:
+    """What to do in a run directory: ``"skip"`` (finished, same config), ``"resume"`` from
+    ``checkpoint``, or ``"fresh"``."""
+
+    action: str
+    checkpoint: Path | None = None
+    step: int | None = None
+
+
+def plan_run(cfg: DictConfig, run_dir: str | Path) -> RunPlan:
+    """Decide from what ``run_dir`` holds, refusing a directory of another configuration.
+
+    Raises ``ConfigError``/``CheckpointError`` before anything in ``run_dir`` is touched.
+    """
+    from peach.settings import check_train
+    from peach.training.checkpoint import LAST, checkpoint_step, verify_checkpoint
+    from peach.training.identity import check_same_config
 
     run_dir = Path(run_dir)
-    run_dir.mkdir(parents=True, exist_ok=True)
-    torch.set_num_threads(int(cfg.num_threads))
-    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
-    atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    now = OmegaConf.to_container(cfg, resolve=True)
+    check_train(now)
+    if cfg.ckpt_path is not None:  # an explicit checkpoint wins over the directory's own
+        path = verify_checkpoint(str(cfg.ckpt_path))
+        return RunPlan("resume", path, checkpoint_step(path))
+    check_same_config(run_dir, now)
+    if (run_dir / "metrics.json").exists() and cfg.skip_existing:
+        return RunPlan("skip")
+    last = run_dir / "checkpoints" / LAST
+    if last.exists() and cfg.get("resume", True) and not (run_dir / "metrics.json").exists():
+        verify_checkpoint(last, option="the run's last checkpoint")
+        # at max_steps too: a run killed while testing goes straight back to testing
+        return RunPlan("resume", last, checkpoint_step(last))
+    return RunPlan("fresh")
 
-    paths = ensure_data(cfg)
-    scene, dim = str(cfg.scene.name), int(cfg.scene.dim)
-    stores = {s: TaskStore(p, scene=scene, dim=dim) for s, p in paths.items()}
-    stats = compute_stats(stores["train"], log_params=_log_params(scene))
-    spec = model_spec(cfg, stores["train"], stats)
+
+def _clear_outputs(run_dir: Path) -> None:
+    """A fresh start removes the checkpoints and CSV history of an earlier attempt (the same
+    configuration, checked by ``plan_run``), so the documented names hold this run's files."""
+    import shutil
+
+    for sub in ("checkpoints", "csv"):
+        shutil.rmtree(run_dir / sub, ignore_errors=True)
+
+
+def verify_splits(paths: dict[str, Path], scene: str, dim: int, preset: str) -> None:
+    """Read and check every split before training, so a corrupt test file is found now, not
+    after hours of training (``peach.data.verify``)."""
+    from peach.data.verify import verify_file
+
+    for path in paths.values():
+        info = verify_file(path, scene=scene, dim=dim, preset=preset)
+        if not info["checksummed"]:
+            log.warning(
+                "%s has no checksums (written by an older peach-data): corruption "
+                "inside it cannot be detected; regenerate it to add them",
+                path,
+            )
+
+
+def _build_model(cfg: DictConfig, spec: ModelSpec, stats: Stats) -> PeachModule:
     tr = cfg.trainer
-    if not 1 <= int(tr.context_min) <= int(tr.context_max):
-        raise ConfigError(
-            f"trainer.context_min/max must satisfy 1 <= min <= max, got "
-            f"{tr.context_min}/{tr.context_max}"
-        )
-    n_ctx_max = max(tr.test_context_sizes)
-    eval_splits = [s for s in ("test", "test_ood") if s in stores]
-    for s in ("val", *eval_splits):  # refuse impossible context sizes before training starts
-        eval_episodes(stores[s], n_ctx_max, n_ctx_max, 1)
-
-    model = PeachModule(
+    return PeachModule(
         model_cfg=model_config(cfg),
         spec=spec.__dict__,
         stats=stats.to_dict(),
@@ -163,18 +259,11 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
         detect_nan=bool(tr.detect_nan),
         augment=OmegaConf.to_container(cfg.augment, resolve=True),
     )
-    consumes = model.encoder.consumes
-    datasets = {
-        s: EpisodeDataset(
-            st,
-            stats,
-            float(cfg.scene.collider_radius),
-            with_sdf="sdf" in model.aux,
-            with_mesh_context=consumes == "mesh",
-        )
-        for s, st in stores.items()
-    }
-    train_loader = torch.utils.data.DataLoader(
+
+
+def _loaders(cfg: DictConfig, stores: dict, datasets: dict, n_ctx_max: int):
+    tr = cfg.trainer
+    train = torch.utils.data.DataLoader(
         datasets["train"],
         batch_sampler=EpisodeSampler(
             stores["train"],
@@ -188,37 +277,43 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
         num_workers=int(tr.num_workers),
     )
     val_eps = eval_episodes(stores["val"], n_ctx_max, n_ctx_max, tr.max_val_targets)
-    val_loader = torch.utils.data.DataLoader(
+    bs = int(tr.batch_size)
+    val = torch.utils.data.DataLoader(
         datasets["val"],
-        batch_sampler=[
-            val_eps[k : k + int(tr.batch_size)] for k in range(0, len(val_eps), int(tr.batch_size))
-        ],
+        batch_sampler=[val_eps[k : k + bs] for k in range(0, len(val_eps), bs)],
         collate_fn=collate,
     )
-    tags = {
-        "method": str(cfg.method_name),
-        "aux": str(cfg.aux.name),
-        "seed": cfg.seed,
-        "scene": scene,
-        "preset": cfg.preset.name,
-        "encoder": cfg.encoder.name,
-        "simulator": cfg.simulator.name,
-    }
-    ckpt = ModelCheckpoint(
+    return train, val
+
+
+def _trainer(cfg: DictConfig, run_dir: Path, loggers: list):
+    """The Lightning trainer with the best-on-validation checkpoint, ``last.ckpt`` on a fixed
+    cadence, per-step seeding, the weight average and the progress bar."""
+    import lightning as L
+    from lightning.pytorch.callbacks import ModelCheckpoint, RichProgressBar
+
+    from peach.training.checkpoint import AtomicCheckpointIO, PeriodicCheckpoint
+    from peach.training.step_seed import StepSeed
+
+    tr = cfg.trainer
+    best = ModelCheckpoint(
         dirpath=str(run_dir / "checkpoints"),
         filename="best",
         monitor="val/rollout_mse",
         mode="min",
         save_top_k=1,
-        save_last=True,
+        save_last=False,
+        enable_version_counter=False,  # overwrite: checkpoints/best.ckpt is the documented name
     )
-    callbacks = [ckpt]
+    callbacks = [StepSeed(int(cfg.seed)), best]
     ema = ema_callback(tr.get("ema_decay"))
     if ema is not None:
         callbacks.append(ema)
     if tr.progress:
         callbacks.append(RichProgressBar())
-    loggers = _loggers(cfg, run_dir, tags)
+    # last, so that the weight average it saves includes this step's update
+    every = tr.get("checkpoint_every") or tr.val_every
+    callbacks.append(PeriodicCheckpoint(run_dir / "checkpoints", int(every)))
     trainer = L.Trainer(
         max_steps=int(tr.max_steps),
         val_check_interval=int(tr.val_every),
@@ -236,7 +331,98 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
         deterministic=True,
         log_every_n_steps=10,
         enable_model_summary=False,
+        plugins=[AtomicCheckpointIO()],
     )
+    return trainer, best
+
+
+def _evaluate_run(cfg: DictConfig, model, datasets: dict, eval_splits: list[str], n_ctx_max: int):
+    tr = cfg.trainer
+    results = {
+        s: evaluate(
+            model,
+            datasets[s],
+            list(tr.test_context_sizes),
+            batch_size=int(tr.batch_size),
+            max_targets=tr.max_test_targets,
+            n_context_max=n_ctx_max,
+            progress=bool(tr.progress),
+        )
+        for s in eval_splits
+    }
+    speed = measure_speed(model, datasets[eval_splits[0]], [1, n_ctx_max])
+    robust = (
+        stability(
+            model,
+            datasets[eval_splits[0]],
+            n_ctx_max,
+            batch_size=int(tr.batch_size),
+            max_targets=tr.max_test_targets,
+            seed=int(cfg.seed),
+        )
+        if tr.stability
+        else None
+    )
+    return results, speed, robust
+
+
+def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | None = None) -> dict:
+    """Train (or resume, as ``plan`` says) and test one run; writes ``metrics.json`` last."""
+    import lightning as L
+
+    from peach.training.checkpoint import load_checkpoint
+
+    run_dir = Path(run_dir)
+    plan = plan or plan_run(cfg, run_dir)
+    if plan.action == "skip":
+        return json.loads((run_dir / "metrics.json").read_text())
+    if plan.action == "fresh":
+        _clear_outputs(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    torch.set_num_threads(int(cfg.num_threads))
+    L.seed_everything(int(cfg.seed), workers=True, verbose=False)
+    atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+
+    paths = ensure_data(cfg)
+    scene, dim, preset = str(cfg.scene.name), int(cfg.scene.dim), str(cfg.preset.data)
+    verify_splits(paths, scene, dim, preset)
+    stores = {s: TaskStore(p, scene=scene, dim=dim, preset=preset) for s, p in paths.items()}
+    stats = compute_stats(stores["train"], log_params=_log_params(scene))
+    spec = model_spec(cfg, stores["train"], stats)
+    tr = cfg.trainer
+    n_ctx_max = max(tr.test_context_sizes)
+    eval_splits = [s for s in ("test", "test_ood") if s in stores]
+    for s in ("val", *eval_splits):  # refuse impossible context sizes before training starts
+        eval_episodes(stores[s], n_ctx_max, n_ctx_max, 1)
+
+    model = _build_model(cfg, spec, stats)
+    datasets = {
+        s: EpisodeDataset(
+            st,
+            stats,
+            float(cfg.scene.collider_radius),
+            with_sdf="sdf" in model.aux,
+            with_mesh_context=model.encoder.consumes == "mesh",
+        )
+        for s, st in stores.items()
+    }
+    train_loader, val_loader = _loaders(cfg, stores, datasets, n_ctx_max)
+    method = effective_method(cfg)
+    tags = {
+        "method": method,
+        "aux": str(cfg.aux.name),
+        "seed": cfg.seed,
+        "scene": scene,
+        "preset": cfg.preset.name,
+        "encoder": cfg.encoder.name,
+        "simulator": cfg.simulator.name,
+    }
+    loggers = _loggers(cfg, run_dir, tags, plan.step if plan.action == "resume" else None)
+    trainer, best_ckpt = _trainer(cfg, run_dir, loggers)
+    if plan.action == "resume":
+        log.info("resuming %s from %s (step %d)", run_dir, plan.checkpoint, plan.step)
+        # set before fit: Lightning draws the first batch before any epoch hook runs
+        train_loader.batch_sampler.start_at(plan.step)
     # deterministic=True also makes torch fill every new tensor with NaN, a guard for kernels
     # that read memory they never wrote; ours do not, and the fill costs 4-16 % of a CPU step
     # (benchmarks/baselines_smoke.py --deterministic [--nan-fill]).
@@ -244,51 +430,36 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path) -> dict:
     torch.utils.deterministic.fill_uninitialized_memory = False
     try:
         t0 = time.perf_counter()
-        trainer.fit(model, train_loader, val_loader, ckpt_path=cfg.ckpt_path)
+        trainer.fit(
+            model,
+            train_loader,
+            val_loader,
+            ckpt_path=str(plan.checkpoint) if plan.checkpoint else None,
+        )
         wall = time.perf_counter() - t0
-        best = ckpt.best_model_path or ckpt.last_model_path
+        best = best_ckpt.best_model_path
         if best:
-            state = torch.load(best, map_location="cpu", weights_only=True)
-            model.load_state_dict(state["state_dict"])
+            model.load_state_dict(load_checkpoint(best, "best checkpoint")["state_dict"])
         model.to(trainer.strategy.root_device)
-        results = {
-            s: evaluate(
-                model,
-                datasets[s],
-                list(tr.test_context_sizes),
-                batch_size=int(tr.batch_size),
-                max_targets=tr.max_test_targets,
-                n_context_max=n_ctx_max,
-                progress=bool(tr.progress),
-            )
-            for s in eval_splits
-        }
+        results, speed, robust = _evaluate_run(cfg, model, datasets, eval_splits, n_ctx_max)
         # "test" is the contract's key; an OOD-only dataset reports its test_ood split there
         test = results[eval_splits[0]]
-        speed = measure_speed(model, datasets[eval_splits[0]], [1, n_ctx_max])
-        robust = (
-            stability(
-                model,
-                datasets[eval_splits[0]],
-                n_ctx_max,
-                batch_size=int(tr.batch_size),
-                max_targets=tr.max_test_targets,
-                seed=int(cfg.seed),
-            )
-            if tr.stability
-            else None
-        )
         metrics = {
             "scene": scene,
-            "method": tags["method"],
+            "method": method,
             "encoder": str(cfg.encoder.name),
             "aggregator": str(cfg.aggregator.name),
             "simulator": str(cfg.simulator.name),
             "aux": tags["aux"],
             "seed": int(cfg.seed),
             "preset": str(cfg.preset.name),
+            "run": run_dir.name,
             "n_params": model.n_params(),
-            "train": {"steps": int(trainer.global_step), "wall_s": round(wall, 2)},
+            "train": {
+                "steps": int(trainer.global_step),
+                "wall_s": round(wall, 2),
+                "resumed_from_step": plan.step if plan.action == "resume" else None,
+            },
             "test": test,
             "test_split": eval_splits[0],
             **{s: results[s] for s in eval_splits[1:]},

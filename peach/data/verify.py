@@ -1,0 +1,60 @@
+"""Read every byte of a dataset file and check it, naming the file, task and dataset at fault.
+
+Files written by ``peach-data`` carry an HDF5 Fletcher-32 checksum on every dataset, so a
+flipped byte inside a chunk fails the read instead of yielding a wrong coordinate.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from peach.data.format import check_file, check_trajectory
+from peach.errors import DataError
+
+
+def verify_file(
+    path: str | Path,
+    scene: str | None = None,
+    dim: int | None = None,
+    preset: str | None = None,
+) -> dict:
+    """Check ``path`` completely; returns ``{"tasks", "trajectories", "checksummed"}``.
+
+    ``checksummed`` is False for files written before datasets carried checksums: their
+    structure and values are checked, but a flipped byte could go unnoticed.
+    """
+    path = Path(path)
+    attrs = check_file(path, scene=scene, dim=dim, preset=preset)
+    n_traj, checksummed = 0, True
+    with h5py.File(path, "r") as f:
+        tasks = sorted(k for k in f if k.startswith("task_"))
+        if not tasks:
+            raise DataError(f"{path}: holds no task groups")
+        for t in tasks:
+            params = np.asarray(f[t].attrs.get("params", []), np.float64)
+            if params.shape != (len(attrs["param_names"]),) or not np.isfinite(params).all():
+                raise DataError(
+                    f"{path}: {t} attribute 'params' must be {len(attrs['param_names'])} finite "
+                    f"numbers, got {params.tolist()}"
+                )
+            for j in sorted(k for k in f[t] if k.startswith("traj_")):
+                g, rec = f[t][j], {}
+                for name in g:
+                    ds = g[name]
+                    checksummed &= bool(ds.fletcher32)
+                    try:
+                        rec[name] = ds[()]
+                    except OSError as exc:
+                        raise DataError(
+                            f"{path}: {t}/{j}/{name} is corrupt (checksum or read failure: "
+                            f"{exc}); regenerate the file"
+                        ) from None
+                    a = rec[name]
+                    if a.dtype.kind == "f" and not np.isfinite(a).all():
+                        raise DataError(f"{path}: {t}/{j}/{name} holds non-finite values")
+                check_trajectory(rec, int(attrs["dim"]), f"{path}: {t}/{j}")
+                n_traj += 1
+    return {"tasks": len(tasks), "trajectories": n_traj, "checksummed": checksummed}
