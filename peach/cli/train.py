@@ -65,8 +65,10 @@ def _main(cfg: DictConfig) -> float | None:
         sys.exit(2)
     if plan.action == "skip":
         done = run_dir / "metrics.json"
-        print(f"peach-train: {done} exists with this configuration, skipping "
-              "(skip_existing=false retrains)")
+        print(
+            f"peach-train: {done} exists with this configuration, skipping "
+            "(skip_existing=false retrains)"
+        )
         return json.loads(done.read_text())["test"]["rollout_mse"].get("8")
     try:
         metrics = train_and_evaluate(cfg, run_dir, plan)
