@@ -34,7 +34,7 @@ RESULT_NEUTRAL_KEYS = (
 )
 # already spelled out in the readable part of the name
 _NAMED_KEYS = ("method", "aux", "seed", "scene")
-_READABLE = re.compile(r"^[A-Za-z0-9_.=,+\-]{1,48}$")
+_READABLE = re.compile(r"^[A-Za-z0-9_.=,+\-]{1,80}$")
 
 
 def _neutral(key: str, keys: tuple[str, ...] = RESULT_NEUTRAL_KEYS) -> bool:
