@@ -113,28 +113,19 @@ def config_mismatch(run: Run, limit: int = 5) -> list[str]:
     Compares resolved configs key by key (Hydra's own settings are not part of them), so a
     run left from an older default, e.g. fewer steps, is not reported as the current demo.
     """
-    import yaml
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
 
     from peach.paths import conf_dir
-    from peach.report.collect import flatten_config
+    from peach.training.identity import config_differences, saved_config
 
     overrides = [a for a in run.cmd[1:] if not _key(a).startswith("hydra.")]
     with initialize_config_dir(str(conf_dir()), version_base="1.3"):
         planned = OmegaConf.to_container(compose("train", overrides=overrides), resolve=True)
-    saved_path = run.run_dir / "config.yaml"
-    saved = yaml.safe_load(saved_path.read_text()) if saved_path.exists() else None
-    if not isinstance(saved, dict):
-        return [f"{saved_path} is missing or not a mapping"]
-    now, then = flatten_config(planned), flatten_config(saved)
-    differ = [
-        k for k in sorted(set(now) | set(then)) if now.get(k, "<unset>") != then.get(k, "<unset>")
-    ]
-    return [
-        f"{k}: saved {then.get(k, '<unset>')!r}, now {now.get(k, '<unset>')!r}"
-        for k in differ[:limit]
-    ]
+    saved = saved_config(run.run_dir)
+    if saved is None:
+        return [f"{run.run_dir / 'config.yaml'} is missing"]
+    return config_differences(saved, planned, limit)
 
 
 def _progress(run_dir: Path) -> str:

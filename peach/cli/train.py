@@ -58,9 +58,11 @@ def _main(cfg: DictConfig) -> float | None:
     try:
         plan = plan_run(cfg, run_dir)
     except PeachError as exc:
-        _discard_hydra_only_dir(run_dir)
-        if multirun:  # the launcher goes on with the other jobs
+        if multirun:  # the launcher goes on with the other jobs and reports this one
+            run_dir.mkdir(parents=True, exist_ok=True)
+            (run_dir / "error.txt").write_text(f"{type(exc).__name__}: {exc}\n")
             raise
+        _discard_hydra_only_dir(run_dir)
         print(f"peach-train: error: {exc}", file=sys.stderr)
         sys.exit(2)
     if plan.action == "skip":

@@ -29,9 +29,12 @@ class ContextEncoder(nn.Module, ABC):
 
     ``latent_dim`` is the size of the latents produced (0 when there are none).  An encoder
     whose ``provides_latent`` is False is the No-Context variant: the simulator gets no code.
+    ``returns_tokens`` says that ``forward`` fills ``EncoderOutput.tokens``/``token_pos``,
+    which the SDF aux loss needs; the trainer checks it at start-up.
     """
 
     consumes: ClassVar[Literal["points", "mesh", "params", "none"]] = "points"
+    returns_tokens: ClassVar[bool] = False
 
     def __init__(self, spec: ModelSpec) -> None:
         super().__init__()

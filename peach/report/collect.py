@@ -24,26 +24,15 @@ from pathlib import Path
 import yaml
 
 from peach.errors import PeachError
+from peach.training.identity import RESULT_NEUTRAL_KEYS, flatten
 
 METRICS_SUFFIX = "metrics.json"
 LATENTS_SUFFIX = "latents.npz"
 QUALITATIVE_SUFFIX = "qualitative.npz"
 
-# Config keys (and key prefixes) that never make two runs different experiments: the seed,
-# where things run and are written, and how they are logged.
-BOOKKEEPING_KEYS = (
-    "seed",
-    "jobs",
-    "data_jobs",
-    "num_threads",
-    "data_dir",
-    "skip_existing",
-    "ckpt_path",
-    "experiment_name",
-    "hydra",
-    "logger",
-    "trainer.progress",
-)
+# Config keys (and key prefixes) that never make two runs different experiments: the seed
+# (the replicates) and the settings that change no result (peach.training.identity).
+BOOKKEEPING_KEYS = ("seed", *RESULT_NEUTRAL_KEYS)
 
 # Settings added after runs were recorded, with the value the code used before the key
 # existed: an older config lacking one is compared as if it held that value, so that runs
@@ -200,16 +189,7 @@ def collect(paths) -> Collection:
     return out
 
 
-def flatten_config(d: dict, prefix: str = "") -> dict[str, object]:
-    """A nested config as ``{"dotted.key": leaf value}``."""
-    out: dict[str, object] = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(flatten_config(v, key + "."))
-        else:
-            out[key] = v
-    return out
+flatten_config = flatten
 
 
 def _bookkeeping(key: str) -> bool:

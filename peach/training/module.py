@@ -23,6 +23,26 @@ class NonFiniteLossError(FloatingPointError):
     pass
 
 
+def aux_mismatch(
+    aux_name: str, aux_cls: type, encoder_cls: type, encoder_name: str, has_latent: bool
+) -> str | None:
+    """Why aux loss ``aux_name`` cannot train with the encoder, naming the aux settings that
+    fit it; None when it can.  Checked before any data is built, and again on the model."""
+    need = getattr(aux_cls, "requires", "latent")
+    if need == "latent" and not has_latent:
+        return (
+            f"aux loss {aux_name!r} needs a latent, but encoder {encoder_name!r} provides none; "
+            "use aux=none with this encoder"
+        )
+    if need == "tokens" and not getattr(encoder_cls, "returns_tokens", False):
+        fits = "aux=param or aux=none" if has_latent else "aux=none"
+        return (
+            f"aux loss {aux_name!r} needs point-cloud patch tokens, but encoder {encoder_name!r} "
+            f"returns none (its class sets returns_tokens = False); use {fits}"
+        )
+    return None
+
+
 def _accepted(cls: type, kwargs: dict) -> dict:
     """Keep only keyword arguments ``cls`` accepts (a shared knob like tau may not apply)."""
     params = inspect.signature(cls.__init__).parameters
@@ -68,17 +88,9 @@ class PeachModule(L.LightningModule):
         self.aux = nn.ModuleDict()
         for name, kw in (model_cfg.get("aux") or {}).items():
             cls = AUX_LOSSES.get(name)
-            need = getattr(cls, "requires", "latent")
-            if need == "latent" and d == 0:
-                raise ConfigError(
-                    f"aux loss {name!r} needs a latent, but encoder {enc['name']!r} provides none; "
-                    "use aux=none with this encoder"
-                )
-            if need == "tokens" and self.encoder.consumes != "points":
-                raise ConfigError(
-                    f"aux loss {name!r} needs point-cloud patch tokens, but encoder "
-                    f"{enc['name']!r} consumes {self.encoder.consumes!r}; use aux=none or aux=param"
-                )
+            problem = aux_mismatch(name, cls, type(self.encoder), enc["name"], d > 0)
+            if problem:
+                raise ConfigError(problem)
             # encoder facts an aux head must match (space-time scaling, token width)
             extra = {
                 k: getattr(self.encoder, k)

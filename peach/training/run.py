@@ -184,6 +184,21 @@ def _loggers(cfg: DictConfig, run_dir: Path, tags: dict, resume_step: int | None
     return loggers
 
 
+def check_components(cfg: DictConfig) -> None:
+    """Refuse an encoder/aux pairing that cannot train, before any data is generated or read
+    (the encoder's class attributes tell; ``PeachModule`` checks the built model again)."""
+    from peach.registry import AUX_LOSSES, ENCODERS
+    from peach.training.module import aux_mismatch
+
+    name = str(cfg.encoder.name)
+    enc = ENCODERS.get(name)  # an unknown name lists the registered ones
+    has_latent = getattr(enc, "consumes", "points") != "none"
+    for aux in cfg.aux.losses or {}:
+        problem = aux_mismatch(str(aux), AUX_LOSSES.get(str(aux)), enc, name, has_latent)
+        if problem:
+            raise ConfigError(f"aux={cfg.aux.name}: {problem}")
+
+
 @dataclass(frozen=True)
 class RunPlan:
     """What to do in a run directory: ``"skip"`` (finished, same config), ``"resume"`` from
@@ -206,6 +221,7 @@ def plan_run(cfg: DictConfig, run_dir: str | Path) -> RunPlan:
     run_dir = Path(run_dir)
     now = OmegaConf.to_container(cfg, resolve=True)
     check_train(now)
+    check_components(cfg)
     if cfg.ckpt_path is not None:  # an explicit checkpoint wins over the directory's own
         path = verify_checkpoint(str(cfg.ckpt_path))
         return RunPlan("resume", path, checkpoint_step(path))

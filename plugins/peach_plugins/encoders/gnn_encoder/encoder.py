@@ -77,6 +77,7 @@ class GnnEncoder(ContextEncoder):
     """Point-cloud trajectories ``[B, C, K, P, D]`` -> latents ``[B, C, latent_dim]``."""
 
     consumes = "points"
+    returns_tokens = True
 
     def __init__(
         self,

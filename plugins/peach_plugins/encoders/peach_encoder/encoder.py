@@ -71,6 +71,7 @@ class PeachEncoder(ContextEncoder):
     """
 
     consumes = "points"
+    returns_tokens = True
 
     def __init__(
         self,
