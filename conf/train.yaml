@@ -28,8 +28,9 @@ jobs: 2                   # parallel jobs of a sweep with the joblib launcher (e
 skip_existing: true       # a run whose metrics.json exists is not trained again
 model_size_name: default
 
-# The scene's per-preset model sizes; encoder/simulator configs read from here.
-sizes: ${scene.sizes.${preset.name}}
+# Model sizes: the preset's table with the scene's entries for that preset on top
+# (peach/resolvers.py); encoder, simulator and trainer configs read from here.
+sizes: ${peach_sizes:${preset.sizes},${oc.select:scene.sizes.${preset.name},null}}
 
 hydra:
   run:

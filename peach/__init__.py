@@ -1,3 +1,7 @@
 """peach: in-context learned physics simulators conditioned on point-cloud context."""
 
 __version__ = "0.1.0"
+
+from peach.resolvers import register as _register_resolvers  # noqa: E402
+
+_register_resolvers()

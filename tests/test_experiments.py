@@ -6,6 +6,7 @@ import json
 import pytest
 from conftest import ROOT, run_cli
 from hydra import compose, initialize_config_dir
+from omegaconf import OmegaConf
 
 from peach.paths import conf_dir
 
@@ -78,11 +79,29 @@ def test_submitit_local_launcher(tiny_data, tmp_path):
 
 
 @pytest.mark.parametrize(
-    "scene,preset,patch",
-    [("deforming_block", "small", 8), ("deforming_block", "paper", 1), ("trampoline", "small", 1)],
+    "scene,preset",
+    [("deforming_block", "small"), ("deforming_block", "paper"), ("trampoline", "small")],
 )
-def test_time_patch_comes_from_the_scene_sizes(scene, preset, patch):
+def test_time_patch_comes_from_the_scene_sizes(scene, preset):
     """A scene sets its simulator's time patch per preset; scenes that set none get 1."""
+    import yaml
+
+    own = yaml.safe_load((conf_dir() / "scene" / f"{scene}.yaml").read_text())["sizes"]
+    patch = (own.get(preset) or {}).get("simulator_time_patch", 1)
     with initialize_config_dir(str(conf_dir()), version_base="1.3"):
         cfg = compose("train", overrides=[f"scene={scene}", f"preset={preset}"])
     assert cfg.simulator.hparams.time_patch == patch
+
+
+@pytest.mark.parametrize(
+    "scene", ["deforming_block", "sheet_deformation", "bending_beam", "trampoline"]
+)
+@pytest.mark.parametrize("preset", ["tiny", "small", "paper"])
+def test_sizes_are_the_preset_table_with_the_scene_entries_on_top(scene, preset):
+    import yaml
+
+    base = yaml.safe_load((conf_dir() / "preset" / f"{preset}.yaml").read_text())["sizes"]
+    own = yaml.safe_load((conf_dir() / "scene" / f"{scene}.yaml").read_text())["sizes"]
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=[f"scene={scene}", f"preset={preset}"])
+    assert OmegaConf.to_container(cfg.sizes, resolve=True) == {**base, **(own.get(preset) or {})}

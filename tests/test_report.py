@@ -288,11 +288,11 @@ def test_bad_paths_exit_2_naming_the_path(tmp_path, capsys):
 
 
 def test_real_demo_runs(tmp_path):
-    """The demo's two runs, as committed: peach_metrics.json and no_context_metrics.json side
-    by side in one folder; the table holds their C = 8 test MSE."""
+    """The demo's two seed-0 runs, as committed, side by side in one folder; the table holds
+    their C = 8 test MSE."""
     demo = tmp_path / "demo_runs"
     demo.mkdir()
-    for name in ("peach_metrics.json", "no_context_metrics.json"):
+    for name in ("peach_seed0_metrics.json", "no_context_seed0_metrics.json"):
         (demo / name).write_bytes((DEMO / name).read_bytes())
     coll = collect([demo])
     assert sorted(r.method for r in coll.runs) == ["no_context", "peach"] and not coll.skipped
@@ -307,7 +307,8 @@ def test_real_demo_runs(tmp_path):
     assert "Qualitative: not written — no run has a qualitative.npz" in index
     main = (out / "main_results.md").read_text()
     for label, name in (("PEACH", "peach"), ("No Context", "no_context")):
-        mse8 = json.loads((DEMO / f"{name}_metrics.json").read_text())["test"]["rollout_mse"]["8"]
+        path = DEMO / f"{name}_seed0_metrics.json"
+        mse8 = json.loads(path.read_text())["test"]["rollout_mse"]["8"]
         assert _cell(main, "Deforming Block", label) == f"{mse8:.2e} (n=1)"
     for n in ("main_results", "context_size", "speed_accuracy", "stability"):
         assert (out / f"{n}.png").is_file()

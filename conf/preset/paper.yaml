@@ -3,3 +3,23 @@ name: paper
 data: paper
 lr: 5.0e-5
 weight_decay: 1.0e-4
+
+# Model sizes and schedule at this preset; a scene file overrides only what differs
+# (conf/scene/<scene>.yaml, sizes.<preset>). Encoder, simulator and trainer configs read
+# them as ${sizes.*}.
+sizes:
+  latent_dim: 128
+  encoder_width: 128
+  tokenizer_widths: [128, 256, 512]
+  frame_stride: 1
+  points_per_frame: null
+  simulator_width: 128
+  simulator_blocks: 15
+  batch_size: 1
+  max_steps: 500000
+  val_every: 5000
+  max_val_targets: null
+  max_test_targets: null
+  sdf_queries: 256
+  context_max: 8
+  test_context_sizes: [1, 2, 3, 4, 5, 6, 7, 8]

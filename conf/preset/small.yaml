@@ -3,3 +3,23 @@ name: small
 data: small
 lr: 1.0e-3      # higher than the paper's: a CPU run sees ~100x fewer steps
 weight_decay: 1.0e-4
+
+# Model sizes and schedule at this preset; a scene file overrides only what differs
+# (conf/scene/<scene>.yaml, sizes.<preset>). Encoder, simulator and trainer configs read
+# them as ${sizes.*}.
+sizes:
+  latent_dim: 64
+  encoder_width: 64
+  tokenizer_widths: [32, 64, 128]
+  frame_stride: 2
+  points_per_frame: 128
+  simulator_width: 48
+  simulator_blocks: 8
+  batch_size: 2
+  max_steps: 2000
+  val_every: 200
+  max_val_targets: 2
+  max_test_targets: null
+  sdf_queries: 128
+  context_max: 8
+  test_context_sizes: [1, 2, 3, 4, 5, 6, 7, 8]

@@ -3,3 +3,23 @@ name: tiny
 data: tiny      # which generated dataset preset to read
 lr: 1.0e-3
 weight_decay: 1.0e-4
+
+# Model sizes and schedule at this preset; a scene file overrides only what differs
+# (conf/scene/<scene>.yaml, sizes.<preset>). Encoder, simulator and trainer configs read
+# them as ${sizes.*}.
+sizes:
+  latent_dim: 16
+  encoder_width: 16
+  tokenizer_widths: [16, 16, 32]
+  frame_stride: 1
+  points_per_frame: 32
+  simulator_width: 16
+  simulator_blocks: 1
+  batch_size: 2
+  max_steps: 4
+  val_every: 2
+  max_val_targets: 1
+  max_test_targets: 1
+  sdf_queries: 16
+  context_max: 2
+  test_context_sizes: [1, 2]

@@ -5,54 +5,7 @@ dim: 2
 mgn_noise: 7.0e-4     # MeshGraphNets training noise (normalised coordinates; paper: 7e-4 for the Beam)
 collider_radius: 1.0  # collider-object graph edges (unused: the beam has no collider)
 
-# Model sizes per preset, set by hand (this scene has no sizing sweep): the Deforming Block's
-# widths (conf/scene/deforming_block.yaml).
-sizes:
-  tiny:
-    latent_dim: 16
-    encoder_width: 16
-    tokenizer_widths: [16, 16, 32]
-    frame_stride: 1
-    points_per_frame: 32
-    simulator_width: 16
-    simulator_blocks: 1
-    batch_size: 2
-    max_steps: 4
-    val_every: 2
-    max_val_targets: 1
-    max_test_targets: 1
-    sdf_queries: 16
-    context_max: 2
-    test_context_sizes: [1, 2]
-  small:
-    latent_dim: 64
-    encoder_width: 64
-    tokenizer_widths: [32, 64, 128]
-    frame_stride: 2
-    points_per_frame: 128
-    simulator_width: 48
-    simulator_blocks: 8
-    batch_size: 2
-    max_steps: 2000
-    val_every: 200
-    max_val_targets: 2
-    max_test_targets: null
-    sdf_queries: 128
-    context_max: 8
-    test_context_sizes: [1, 2, 3, 4, 5, 6, 7, 8]
-  paper:
-    latent_dim: 128
-    encoder_width: 128
-    tokenizer_widths: [128, 256, 512]
-    frame_stride: 1
-    points_per_frame: null
-    simulator_width: 128
-    simulator_blocks: 15
-    batch_size: 1
-    max_steps: 500000
-    val_every: 5000
-    max_val_targets: null
-    max_test_targets: null
-    sdf_queries: 256
-    context_max: 8
-    test_context_sizes: [1, 2, 3, 4, 5, 6, 7, 8]
+
+# Sizes: the preset's table (conf/preset/<preset>.yaml) as it is; set by hand (no sizing
+# sweep on this scene yet). A scene overrides entries under sizes.<preset>.
+sizes: {}

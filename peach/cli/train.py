@@ -89,13 +89,6 @@ def _main(cfg: DictConfig) -> float | None:
 
 
 def main() -> None:
-    from omegaconf import OmegaConf
-
-    from peach.training.identity import run_suffix
-
-    # the run directory's name carries the overrides it does not spell out (identity.py)
-    if not OmegaConf.has_resolver("peach_run_suffix"):
-        OmegaConf.register_new_resolver("peach_run_suffix", run_suffix)
     register_plugin_configs()
     _main()
 

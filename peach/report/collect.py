@@ -24,7 +24,7 @@ from pathlib import Path
 import yaml
 
 from peach.errors import PeachError
-from peach.training.identity import RESULT_NEUTRAL_KEYS, flatten
+from peach.training.identity import DERIVED_KEYS, RESULT_NEUTRAL_KEYS, flatten
 
 METRICS_SUFFIX = "metrics.json"
 LATENTS_SUFFIX = "latents.npz"
@@ -32,7 +32,7 @@ QUALITATIVE_SUFFIX = "qualitative.npz"
 
 # Config keys (and key prefixes) that never make two runs different experiments: the seed
 # (the replicates) and the settings that change no result (peach.training.identity).
-BOOKKEEPING_KEYS = ("seed", *RESULT_NEUTRAL_KEYS)
+BOOKKEEPING_KEYS = ("seed", *RESULT_NEUTRAL_KEYS, *DERIVED_KEYS)
 
 # Settings added after runs were recorded, with the value the code used before the key
 # existed: an older config lacking one is compared as if it held that value, so that runs

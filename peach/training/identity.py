@@ -32,6 +32,8 @@ RESULT_NEUTRAL_KEYS = (
     "trainer.checkpoint_every",  # resume is faithful, so where it could resume is not a result
     "resume",
 )
+# the raw size tables: their effect is the resolved ``sizes`` node, which is compared
+DERIVED_KEYS = ("scene.sizes", "preset.sizes")
 # already spelled out in the readable part of the name
 _NAMED_KEYS = ("method", "aux", "seed", "scene")
 _READABLE = re.compile(r"^[A-Za-z0-9_.=,+\-]{1,80}$")
@@ -74,8 +76,9 @@ def flatten(d: dict, prefix: str = "") -> dict[str, object]:
 
 def config_differences(saved: dict, now: dict, limit: int | None = 5) -> list[str]:
     """``"key: saved X, now Y"`` for each result-relevant setting where the configs differ."""
-    a = {k: v for k, v in flatten(saved).items() if not _neutral(k)}
-    b = {k: v for k, v in flatten(now).items() if not _neutral(k)}
+    skip = (*RESULT_NEUTRAL_KEYS, *DERIVED_KEYS)
+    a = {k: v for k, v in flatten(saved).items() if not _neutral(k, skip)}
+    b = {k: v for k, v in flatten(now).items() if not _neutral(k, skip)}
     keys = [k for k in sorted(set(a) | set(b)) if a.get(k, "<unset>") != b.get(k, "<unset>")]
     return [
         f"{k}: saved {a.get(k, '<unset>')!r}, now {b.get(k, '<unset>')!r}" for k in keys[:limit]
