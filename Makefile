@@ -25,10 +25,10 @@ data: setup
 	$(BIN)/peach-data scene=deforming_block preset=small data_dir=$(DATA_DIR) jobs=$(JOBS)
 
 demo: setup
-	$(BIN)/python -m peach.demo data_dir=$(DATA_DIR) jobs=$(JOBS)
+	$(BIN)/peach-demo data_dir=$(DATA_DIR) jobs=$(JOBS)
 
 demo-long: setup
-	$(BIN)/python -m peach.demo long=true data_dir=$(DATA_DIR) jobs=$(JOBS)
+	$(BIN)/peach-demo long=true data_dir=$(DATA_DIR) jobs=$(JOBS)
 
 test: setup
 	$(BIN)/python -m pytest -q

@@ -191,7 +191,7 @@ def test_help_lists_usage():
 
 def test_plot_sample_draws_and_names_a_missing_task(tiny_data, tmp_path):
     from peach.errors import DataError
-    from peach.plot_sample import plot_trajectory
+    from peach.report.plot_sample import plot_trajectory
 
     path = tiny_data / "deforming_block" / "tiny" / "train.h5"
     plot_trajectory(path, tmp_path / "p.png")

@@ -1,12 +1,12 @@
-"""``python -m peach.demo``: the run plan of both variants, and the standard one end to end."""
+"""``peach-demo``: the run plan of both variants, and the standard one end to end."""
 
 import json
 import subprocess
-import sys
 
 import pytest
+from conftest import BIN
 
-from peach.demo import parse_args, plan
+from peach.cli.demo import parse_args, plan
 
 
 def _args(run) -> dict[str, str]:
@@ -56,7 +56,7 @@ def test_bad_arguments_are_refused(argv, expect):
 def test_tiny_demo_end_to_end(tiny_data, tmp_path):
     """Both runs train on the tiny preset, the table names the largest tested C (2 here), and
     a second call trains nothing again."""
-    cmd = [sys.executable, "-m", "peach.demo", "preset=tiny", f"data_dir={tiny_data}"]
+    cmd = [str(BIN / "peach-demo"), "preset=tiny", f"data_dir={tiny_data}"]
     cmd += ["jobs=1", f"runs_dir={tmp_path}"]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stdout[-3000:] + p.stderr[-3000:]

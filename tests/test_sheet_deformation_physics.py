@@ -250,7 +250,7 @@ def test_cli_generates_tiny_preset(tmp_path):
                     assert set(TRAJ_FIELDS) | {"node_load"} == set(rec)
                     check_trajectory(rec, 3, f"{path}/{t}/{j}")
     # the docs picture of a 3D dataset
-    from peach.plot_sample import plot_trajectory
+    from peach.report.plot_sample import plot_trajectory
 
     png = plot_trajectory(tmp_path / "sheet_deformation" / "tiny" / "train.h5", tmp_path / "s.png")
     assert png.stat().st_size > 10_000

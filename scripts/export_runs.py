@@ -1,7 +1,7 @@
 """Copy the small result files of finished runs into the repository (no checkpoints).
 
-    python benchmarks/export_runs.py <runs root> <dest>
-    python benchmarks/export_runs.py --slim <dir>
+    python scripts/export_runs.py <runs root> <dest>
+    python scripts/export_runs.py --slim <dir>
 
 For every ``metrics.json`` under ``<runs root>``, copies it with ``config.yaml`` (Hydra's
 resolved config, from the run directory or its ``.hydra/``), ``latents.npz`` and

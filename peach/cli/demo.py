@@ -1,8 +1,9 @@
-"""The main job of ``make demo``: small Deforming Block data, PEACH (aux=both) and No Context
-trained on the CPU, then test rollout MSE at C = 1 and the largest tested C and their ratio.
+"""``peach-demo``, the main job of ``make demo``: small Deforming Block data, PEACH (aux=both)
+and No Context trained on the CPU, then test rollout MSE at C = 1 and the largest tested C and
+their ratio.
 
-    python -m peach.demo [data_dir=data] [jobs=2] [runs_dir=runs/demo] [long=false]
-                         [preset=small] [peach-train overrides]
+    peach-demo [data_dir=data] [jobs=2] [runs_dir=runs/demo] [long=false]
+               [preset=small] [peach-train overrides]
 
 Standard (``make demo``): both runs train the small size's 10,000 steps side by side, one
 process and one thread each (two single-threaded processes use two cores best), validated
@@ -71,7 +72,7 @@ def parse_args(argv: list[str]) -> tuple[dict[str, str], list[str]]:
     extra = []
     for a in argv:
         if "=" not in a:
-            raise SystemExit(f"peach.demo: expected key=value, got {a!r}")
+            raise SystemExit(f"peach-demo: expected key=value, got {a!r}")
         k, v = a.split("=", 1)
         if k in OWN:
             own[k] = v
@@ -79,7 +80,7 @@ def parse_args(argv: list[str]) -> tuple[dict[str, str], list[str]]:
             extra.append(a)
     own["long"] = own["long"].lower()
     if own["long"] not in ("true", "false"):
-        raise SystemExit(f"peach.demo: long must be true or false, got {own['long']!r}")
+        raise SystemExit(f"peach-demo: long must be true or false, got {own['long']!r}")
     if own["runs_dir"] is None:
         own["runs_dir"] = "runs/demo_long" if own["long"] == "true" else "runs/demo"
     return own, extra
@@ -205,7 +206,7 @@ def main(argv: list[str] | None = None) -> int:
         stale = config_mismatch(run)
         if stale:
             print(
-                f"peach.demo: {run.run_dir} holds a finished {run.name} run of another "
+                f"peach-demo: {run.run_dir} holds a finished {run.name} run of another "
                 f"configuration ({'; '.join(stale)}); remove it or pass another runs_dir=",
                 file=sys.stderr,
             )

@@ -1,8 +1,8 @@
 """CPU timing of ``MgnSimulator``: one training step (forward + backward) and one full rollout.
 
-``python -m peach_plugins.simulators.mgn.bench [--threads 1] [--sizes 48x8 128x15]`` (with
-``plugins`` on the path).  The scene is MaNGO's synthetic Deforming Block (``mango.bench``)
-with a 25-node collider: B=1, T=52, N=106, ~660 directed edges.
+``python benchmarks/mgn_bench.py [--threads 1] [--sizes 48x8 128x15]``.  The scene is
+MaNGO's synthetic Deforming Block (``benchmarks/mango_bench.py``) with a 25-node collider:
+B=1, T=52, N=106, ~660 directed edges.
 """
 
 from __future__ import annotations
@@ -13,8 +13,10 @@ from collections.abc import Callable
 
 import torch
 
+# ``python benchmarks/mgn_bench.py`` puts this folder first on sys.path
+from mango_bench import block_scene
+
 from peach.interfaces.spec import ModelSpec
-from peach_plugins.simulators.mango.bench import block_scene
 from peach_plugins.simulators.mgn.simulator import MgnSimulator
 
 

@@ -1,6 +1,6 @@
 """Picture of one stored trajectory: mesh and observed point cloud at a few frames.
 
-python -m peach.plot_sample data/deforming_block/small/train.h5 docs/scenes/deforming_block.png
+python -m peach.report.plot_sample data/deforming_block/small/train.h5 docs/scenes/deforming_block.png
 
 2D scenes are drawn as meshes in the plane, 3D scenes (``dim`` = 3) as surfaces in matplotlib's
 3D axes (vertical axis stretched when the scene is flat, e.g. a sheet's small deflections).

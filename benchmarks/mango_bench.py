@@ -1,8 +1,7 @@
 """Forward+backward timing of ``MangoSimulator`` on a Deforming-Block-sized synthetic batch.
 
-``python -m peach_plugins.simulators.mango.bench [--threads 1 2] [--sizes 128x15 64x5 ...]
-[--time-patch 1 2 4] [--compile blocks|rollout [--dynamic]] [--profile]`` (with ``plugins``
-on the path).
+``python benchmarks/mango_bench.py [--threads 1 2] [--sizes 128x15 64x5 ...]
+[--time-patch 1 2 4] [--compile blocks|rollout [--dynamic]] [--profile]``.
 The batch: B=1, T=52, a 9x9 triangulated block (81 nodes) pushed by a 16-node scripted
 collider, mesh + collider + proximity edges (~570 directed).
 """
