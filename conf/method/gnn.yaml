@@ -6,3 +6,5 @@ defaults:
   - override /simulator: mango
   - override /aux: param
 method_name: gnn
+# how reports show it (peach/methods.py): label, colour (green), column order
+method_style: {label: "GNN enc.", color: "#59a14f", order: 2}

@@ -6,3 +6,5 @@ defaults:
   - override /simulator: mango
   - override /aux: param
 method_name: mango
+# how reports show it (peach/methods.py): label, colour (purple), column order
+method_style: {label: "MaNGO (mesh ctx)", color: "#b07aa1", order: 3}

@@ -6,3 +6,5 @@ defaults:
   - override /simulator: mango
   - override /aux: none
 method_name: oracle
+# how reports show it (peach/methods.py): label, colour (near black), column order
+method_style: {label: "Oracle", color: "#222222", order: 4}

@@ -6,3 +6,5 @@ defaults:
   - override /simulator: mgn
   - override /aux: none
 method_name: oracle_mgn
+# how reports show it (peach/methods.py): label, colour (grey), column order
+method_style: {label: "Oracle (MGN)", color: "#8c8c8c", order: 6}

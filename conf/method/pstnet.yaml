@@ -6,3 +6,5 @@ defaults:
   - override /simulator: mango
   - override /aux: param
 method_name: pstnet
+# how reports show it (peach/methods.py): label, colour (blue), column order
+method_style: {label: "PSTNet enc.", color: "#4e79a7", order: 1}

@@ -8,18 +8,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from peach.methods import methods
 from peach.report.collect import GroupKey, Run
 
 # Each method's aux setting in conf/method/*.yaml: the variant a main-results bar shows.
 DEFAULT_AUX: dict[str, str] = {
-    "peach": "both",
-    "pstnet": "param",
-    "gnn": "param",
-    "mango": "param",
-    "oracle": "none",
-    "no_context": "none",
-    "oracle_mgn": "none",
-    "no_context_mgn": "none",
+    m.name: m.components["aux"] for m in methods().values() if "aux" in m.components
 }
 
 

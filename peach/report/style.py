@@ -11,17 +11,14 @@ from __future__ import annotations
 import hashlib
 import math
 
-# Fixed colours of the project's methods (colour-blind friendly Tableau hues).
-METHOD_COLORS: dict[str, str] = {
-    "peach": "#f28e2b",  # orange: the paper's method
-    "pstnet": "#4e79a7",  # blue
-    "gnn": "#59a14f",  # green
-    "mango": "#b07aa1",  # purple
-    "oracle": "#222222",  # near black
-    "no_context": "#e15759",  # red
-    "oracle_mgn": "#8c8c8c",  # grey
-    "no_context_mgn": "#ff9da7",  # pink
-}
+from peach.methods import methods
+
+# Fixed colours, labels and column order of the project's methods: declared with each method
+# (``method_style`` in conf/method/<name>.yaml), colour-blind friendly Tableau hues.
+_STYLED = sorted(
+    (m for m in methods().values() if m.label), key=lambda m: (m.order is None, m.order, m.name)
+)
+METHOD_COLORS: dict[str, str] = {m.name: m.color for m in _STYLED if m.color}
 
 # Colours for unknown method names; none of them is one of METHOD_COLORS.
 FALLBACK_COLORS: tuple[str, ...] = (
@@ -39,16 +36,7 @@ FALLBACK_COLORS: tuple[str, ...] = (
     "#79706e",
 )
 
-METHOD_LABELS: dict[str, str] = {
-    "peach": "PEACH",
-    "pstnet": "PSTNet enc.",
-    "gnn": "GNN enc.",
-    "mango": "MaNGO (mesh ctx)",
-    "oracle": "Oracle",
-    "no_context": "No Context",
-    "oracle_mgn": "Oracle (MGN)",
-    "no_context_mgn": "No Context (MGN)",
-}
+METHOD_LABELS: dict[str, str] = {m.name: m.label for m in _STYLED}
 
 # Column order of the paper's headline table; unknown methods follow, sorted by name.
 METHOD_ORDER: tuple[str, ...] = tuple(METHOD_LABELS)

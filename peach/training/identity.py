@@ -31,6 +31,7 @@ RESULT_NEUTRAL_KEYS = (
     "trainer.progress",
     "trainer.checkpoint_every",  # resume is faithful, so where it could resume is not a result
     "resume",
+    "method_style",  # how reports draw the method
 )
 # the raw size tables: their effect is the resolved ``sizes`` node, which is compared
 DERIVED_KEYS = ("scene.sizes", "preset.sizes")

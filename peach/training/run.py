@@ -101,18 +101,10 @@ def effective_method(cfg: DictConfig) -> str:
     """``method_name``, or ``<method>+encoder=<name>`` (and/or simulator) where the command line
     swapped the component that defines the method, so metrics never claim a method that did
     not run."""
-    import yaml
-
-    from peach.paths import conf_dir
+    from peach.methods import method
 
     name = str(cfg.method_name)
-    path = conf_dir() / "method" / f"{name}.yaml"
-    declared: dict[str, str] = {}
-    if path.exists():
-        for item in (yaml.safe_load(path.read_text()) or {}).get("defaults", []):
-            if isinstance(item, dict):
-                for k, v in item.items():
-                    declared[k.replace("override", "").strip(" /")] = str(v)
+    declared = method(name).components if method(name) else {}
     swapped = [
         f"{g}={cfg[g].name}"
         for g in ("encoder", "simulator")
