@@ -317,7 +317,12 @@ def test_frame_stride_and_points_per_frame():
     strided = _encoder(spec)
     ctx = batch.context
     sub = type(ctx)(
-        **{**vars(ctx), "pc_pos": ctx.pc_pos[:, :, ::2], "pc_type": ctx.pc_type[:, :, ::2]}
+        **{
+            **vars(ctx),
+            "pc_pos": ctx.pc_pos[:, :, ::2],
+            "pc_type": ctx.pc_type[:, :, ::2],
+            "pc_time": ctx.pc_time[:, :, ::2],
+        }
     )
     enc.eval()
     strided.eval()

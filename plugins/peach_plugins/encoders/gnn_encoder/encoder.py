@@ -34,9 +34,10 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from peach.data.batch import TaskBatch
-from peach.errors import ConfigError, DataError
+from peach.errors import ConfigError
 from peach.interfaces.encoder import ContextEncoder, EncoderOutput
 from peach.interfaces.spec import ModelSpec
+from peach_plugins.encoders.context_frames import real_context_frames, scatter_rows
 from peach_plugins.encoders.gnn_encoder.graph import build_space_time_edges
 from peach_plugins.encoders.peach_encoder.attention_pool import AttentionPool
 from peach_plugins.encoders.peach_encoder.patches import (
@@ -64,13 +65,6 @@ def flat_graph(src: Tensor, dst: Tensor, num_nodes: int) -> FlatGraph:
         inv_in_degree=inv,
         pair_index=torch.stack([src, dst + num_nodes], dim=1),
     )
-
-
-def _scatter_rows(x: Tensor, rows: Tensor, n: int) -> Tensor:
-    """Rows ``x [G, ...]`` placed at ``rows`` of a zero tensor ``[n, ...]`` (differentiable)."""
-    if x.shape[0] == n:
-        return x
-    return x.new_zeros(n, *x.shape[1:]).index_copy(0, rows, x)
 
 
 class GnnEncoder(ContextEncoder):
@@ -186,27 +180,19 @@ class GnnEncoder(ContextEncoder):
         return self.norm(h).view(g, k * m, self.width)
 
     def forward(self, batch: TaskBatch) -> EncoderOutput:
-        ctx = batch.context
-        pos, typ, time, mask = ctx.pc_pos, ctx.pc_type, ctx.pc_time, ctx.mask
-        if pos.dim() != 5 or pos.shape[-1] != self.spec.dim:
-            raise DataError(f"pc_pos must be [B, C, K, P, {self.spec.dim}], got {tuple(pos.shape)}")
-        s = self.frame_stride
-        if s > 1:
-            pos, typ, time = pos[:, :, ::s], typ[:, :, ::s], time[:, :, ::s]
-        b, c, k, p, d = pos.shape
+        b, c = batch.context.mask.shape
+        f = real_context_frames(batch.context, self.spec.dim, self.frame_stride)
+        g, k, p, d = f.pos.shape
         m = min(self.n_centres, p)
-        rows = mask.reshape(-1).nonzero().squeeze(1)
-        g = rows.numel()
+        rows, time = f.rows, f.time  # [G], [G, K]
         if g == 0:  # no real context at all: nothing to encode
-            z = pos.new_zeros
+            z = f.pos.new_zeros
             return EncoderOutput(
                 latents=z(b, c, self.latent_dim),
                 tokens=z(b, c, k * m, self.token_dim),
                 token_pos=z(b, c, k * m, d + 1),
             )
-        frames = pos.reshape(b * c, k, p, d).index_select(0, rows).reshape(g * k, p, d)
-        types = typ.reshape(b * c, k, p).index_select(0, rows).reshape(g * k, p)
-        time = time.reshape(b * c, k).index_select(0, rows).to(pos.dtype)  # [G, K]
+        frames, types = f.pos.reshape(g * k, p, d), f.types.reshape(g * k, p)
         patch_tokens, centres = self.tokenize(frames, types)
         centres = centres.view(g, k, m, d)
         h = self.message_passing(patch_tokens.view(g, k, m, -1), centres, time)
@@ -215,7 +201,7 @@ class GnnEncoder(ContextEncoder):
         t = (time * self.tau)[:, :, None, None].expand(g, k, m, 1)
         token_pos = torch.cat([centres, t], dim=-1).reshape(g, k * m, d + 1)
         return EncoderOutput(
-            latents=_scatter_rows(latents, rows, b * c).reshape(b, c, self.latent_dim),
-            tokens=_scatter_rows(tokens, rows, b * c).reshape(b, c, k * m, self.token_dim),
-            token_pos=_scatter_rows(token_pos, rows, b * c).reshape(b, c, k * m, d + 1),
+            latents=scatter_rows(latents, rows, b * c).reshape(b, c, self.latent_dim),
+            tokens=scatter_rows(tokens, rows, b * c).reshape(b, c, k * m, self.token_dim),
+            token_pos=scatter_rows(token_pos, rows, b * c).reshape(b, c, k * m, d + 1),
         )

@@ -41,9 +41,10 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 
 from peach.data.batch import TaskBatch
-from peach.errors import ConfigError, DataError
+from peach.errors import ConfigError
 from peach.interfaces.encoder import ContextEncoder, EncoderOutput
 from peach.interfaces.spec import ModelSpec
+from peach_plugins.encoders.context_frames import real_context_frames, scatter_rows
 from peach_plugins.encoders.peach_encoder.attention_pool import AttentionPool
 from peach_plugins.encoders.peach_encoder.patches import (
     batched_gather,
@@ -52,13 +53,6 @@ from peach_plugins.encoders.peach_encoder.patches import (
 )
 from peach_plugins.encoders.peach_encoder.tokenizer import PointMAETokenizer
 from peach_plugins.nn.fourier import FourierFeatures
-
-
-def _scatter_rows(x: Tensor, rows: Tensor, n: int) -> Tensor:
-    """Rows ``x [G, ...]`` placed at ``rows`` of a zero tensor ``[n, ...]`` (differentiable)."""
-    if x.shape[0] == n:
-        return x
-    return x.new_zeros(n, *x.shape[1:]).index_copy(0, rows, x)
 
 
 class PeachEncoder(ContextEncoder):
@@ -157,27 +151,15 @@ class PeachEncoder(ContextEncoder):
         scaled frame times ``[G, K']`` and ``rows [G]`` (indices into the flattened ``B * C``
         contexts) for the G contexts whose mask is True.
         """
-        ctx = batch.context
-        pos, typ, time, mask = ctx.pc_pos, ctx.pc_type, ctx.pc_time, ctx.mask
-        if pos.dim() != 5 or pos.shape[-1] != self.spec.dim:
-            raise DataError(f"pc_pos must be [B, C, K, P, {self.spec.dim}], got {tuple(pos.shape)}")
-        b, c, _, p, d = pos.shape
-        s = self.frame_stride
-        if s > 1:
-            pos, typ, time = pos[:, :, ::s], typ[:, :, ::s], time[:, :, ::s]
-        k = pos.shape[2]
-        rows = mask.reshape(-1).nonzero().squeeze(1)
-        g = rows.numel()
-        pos = pos.reshape(b * c, k, p, d).index_select(0, rows)
-        typ = typ.reshape(b * c, k, p).index_select(0, rows)
-        time = time.reshape(b * c, k).index_select(0, rows).to(pos.dtype)
-        ppf = self.points_per_frame
-        if ppf is not None and ppf < p and g > 0:
-            frames = pos.reshape(g * k, p, d)
-            sub = farthest_point_sample(frames, ppf, backend=self.fps_backend)  # [G*K, P']
-            pos = batched_gather(frames, sub).reshape(g, k, ppf, d)
-            typ = batched_gather(typ.reshape(g * k, p), sub).reshape(g, k, ppf)
-            p = ppf
+        f = real_context_frames(
+            batch.context,
+            self.spec.dim,
+            self.frame_stride,
+            self.points_per_frame,
+            lambda frames, n: farthest_point_sample(frames, n, backend=self.fps_backend),
+        )
+        pos, typ, time, rows = f.pos, f.types, f.time, f.rows
+        g, k, p, d = pos.shape
         ftime = time * self.tau  # [G, K']
         t = ftime[:, :, None, None].expand(g, k, p, 1)
         points = torch.cat([pos, t], dim=-1).reshape(g, k * p, d + 1)
@@ -225,7 +207,7 @@ class PeachEncoder(ContextEncoder):
         latents, tokens, centres = self.encode_points(points, types, frame_time)
         m = tokens.shape[1]
         return EncoderOutput(
-            latents=_scatter_rows(latents, rows, b * c).reshape(b, c, self.latent_dim),
-            tokens=_scatter_rows(tokens, rows, b * c).reshape(b, c, m, self.token_dim),
-            token_pos=_scatter_rows(centres, rows, b * c).reshape(b, c, m, st),
+            latents=scatter_rows(latents, rows, b * c).reshape(b, c, self.latent_dim),
+            tokens=scatter_rows(tokens, rows, b * c).reshape(b, c, m, self.token_dim),
+            token_pos=scatter_rows(centres, rows, b * c).reshape(b, c, m, st),
         )

@@ -46,7 +46,7 @@ from peach.data.batch import TaskBatch
 from peach.errors import ConfigError, DataError
 from peach.interfaces.encoder import ContextEncoder, EncoderOutput
 from peach.interfaces.spec import ModelSpec
-from peach_plugins.encoders.peach_encoder.patches import batched_gather
+from peach_plugins.encoders.context_frames import real_context_frames
 from peach_plugins.encoders.pstnet.ball_query import EMPTY_MODES
 from peach_plugins.encoders.pstnet.pst_conv import FPS_STARTS, PSTConv, fps
 
@@ -144,30 +144,14 @@ class PstnetEncoder(ContextEncoder):
     def sequences(self, batch: TaskBatch) -> tuple[Tensor, Tensor, Tensor]:
         """The (subsampled) frame sequences of the real contexts: ``pos [G, K', P', D]``,
         ``types [G, K', P']`` and ``rows [G]`` (indices into the flattened ``B * C`` contexts)."""
-        ctx = batch.context
-        pos, typ, mask = ctx.pc_pos, ctx.pc_type, ctx.mask
-        if pos.dim() != 5 or pos.shape[-1] != self.spec.dim:
-            raise DataError(f"pc_pos must be [B, C, K, P, {self.spec.dim}], got {tuple(pos.shape)}")
-        if typ.shape != pos.shape[:-1] or mask.shape != pos.shape[:2]:
-            raise DataError(
-                f"pc_type {tuple(typ.shape)} / mask {tuple(mask.shape)} do not match pc_pos "
-                f"{tuple(pos.shape)}"
-            )
-        b, c, _, p, d = pos.shape
-        s = self.frame_stride
-        if s > 1:
-            pos, typ = pos[:, :, ::s], typ[:, :, ::s]
-        k = pos.shape[2]
-        rows = mask.reshape(-1).nonzero().squeeze(1)
-        g = rows.numel()
-        pos = pos.reshape(b * c, k, p, d).index_select(0, rows)
-        typ = typ.reshape(b * c, k, p).index_select(0, rows)
-        ppf = self.points_per_frame
-        if ppf is not None and ppf < p and g > 0:
-            frames = pos.reshape(g * k, p, d)
-            sub = fps(frames, ppf, self.fps_start, self.fps_backend)  # [G*K', P']
-            pos = batched_gather(frames, sub).reshape(g, k, ppf, d)
-            typ = batched_gather(typ.reshape(g * k, p), sub).reshape(g, k, ppf)
+        f = real_context_frames(
+            batch.context,
+            self.spec.dim,
+            self.frame_stride,
+            self.points_per_frame,
+            lambda frames, n: fps(frames, n, self.fps_start, self.fps_backend),
+        )
+        pos, typ, rows = f.pos, f.types, f.rows
         return pos, typ, rows
 
     def encode_sequences(self, pos: Tensor, types: Tensor) -> Tensor:
