@@ -116,47 +116,18 @@ class EpisodeDataset(Dataset):
     def graph(self, i: int, j: int, rec: dict) -> tuple[np.ndarray, np.ndarray]:
         """Edges [2, E] and edge types [E] of one trajectory (cached)."""
         if (i, j) not in self._graphs:
-            me = mesh_edges(rec["cells"])
-            h = median_edge_length(rec["mesh_pos"][0], me)
-            ce = collider_edges(rec["mesh_pos"], rec["node_type"], self.collider_radius * h)
-            edges = np.concatenate([me, ce], axis=1)
-            etype = np.concatenate([np.zeros(me.shape[1]), np.ones(ce.shape[1])]).astype(np.int64)
-            self._graphs[(i, j)] = (edges, etype)
+            self._graphs[(i, j)] = build_graph(rec, self.collider_radius)
         return self._graphs[(i, j)]
 
     def target(self, i: int, j: int) -> dict[str, torch.Tensor]:
         rec = self.store.traj(i, j)
-        edges, etype = self.graph(i, j, rec)
-        out = {
-            "mesh_pos": torch.from_numpy(self.stats.pos(rec["mesh_pos"])),
-            "node_type": torch.from_numpy(rec["node_type"].astype(np.int64)),
-            "edges": torch.from_numpy(edges),
-            "edge_type": torch.from_numpy(etype),
-        }
-        if "node_load" in rec:
-            out["node_load"] = torch.from_numpy(self.stats.load(rec["node_load"]))
-        return out
+        return target_sample(rec, self.stats, graph=self.graph(i, j, rec))
 
     def context(self, i: int, idx: Sequence[int]) -> dict[str, torch.Tensor]:
         recs = [self.store.traj(i, j) for j in idx]
-        T = recs[0]["mesh_pos"].shape[0]
-        out = {
-            "pc_pos": torch.from_numpy(np.stack([self.stats.pos(r["pc_pos"]) for r in recs])),
-            "pc_type": torch.from_numpy(np.stack([r["pc_type"].astype(np.int64) for r in recs])),
-            "pc_time": torch.from_numpy(
-                np.stack([r["pc_frames"] / max(T - 1, 1) for r in recs]).astype(np.float32)
-            ),
-        }
-        if self.with_sdf:
-            out["sdf_query"] = torch.from_numpy(
-                np.stack([self.stats.pos(r["sdf_query"]) for r in recs])
-            )
-            out["sdf_value"] = torch.from_numpy(
-                np.stack([self.stats.dist(r["sdf_value"]) for r in recs])
-            )
-        if self.with_mesh_context:
-            out["mesh_ctx"] = [torch.from_numpy(self.stats.pos(r["mesh_pos"])) for r in recs]
-        return out
+        return context_sample(
+            recs, self.stats, recs[0]["mesh_pos"].shape[0], self.with_sdf, self.with_mesh_context
+        )
 
     def __getitem__(self, ep: Episode) -> dict:
         return {
@@ -166,6 +137,59 @@ class EpisodeDataset(Dataset):
             "params": torch.from_numpy(self.stats.params(self.store.params(ep.task))),
             "task_id": ep.task,
         }
+
+
+def build_graph(rec: dict, collider_radius: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Edges [2, E] and edge types [E] (0 mesh, 1 collider/rigid proximity) of a trajectory
+    record; ``collider_radius`` is in median mesh-edge lengths."""
+    me = mesh_edges(rec["cells"])
+    h = median_edge_length(rec["mesh_pos"][0], me)
+    ce = collider_edges(rec["mesh_pos"], rec["node_type"], collider_radius * h)
+    edges = np.concatenate([me, ce], axis=1)
+    etype = np.concatenate([np.zeros(me.shape[1]), np.ones(ce.shape[1])]).astype(np.int64)
+    return edges, etype
+
+
+def target_sample(
+    rec: dict,
+    stats: Stats,
+    collider_radius: float = 1.0,
+    graph: tuple[np.ndarray, np.ndarray] | None = None,
+) -> dict[str, torch.Tensor]:
+    """One target's normalised tensors (see ``collate``) from a trajectory record."""
+    edges, etype = graph if graph is not None else build_graph(rec, collider_radius)
+    out = {
+        "mesh_pos": torch.from_numpy(stats.pos(rec["mesh_pos"])),
+        "node_type": torch.from_numpy(rec["node_type"].astype(np.int64)),
+        "edges": torch.from_numpy(edges),
+        "edge_type": torch.from_numpy(etype),
+    }
+    if "node_load" in rec:
+        out["node_load"] = torch.from_numpy(stats.load(rec["node_load"]))
+    return out
+
+
+def context_sample(
+    recs: Sequence[dict],
+    stats: Stats,
+    n_frames: int,
+    with_sdf: bool = False,
+    with_mesh_context: bool = False,
+) -> dict[str, torch.Tensor]:
+    """One task's normalised context tensors from C trajectory records of ``n_frames``."""
+    out = {
+        "pc_pos": torch.from_numpy(np.stack([stats.pos(r["pc_pos"]) for r in recs])),
+        "pc_type": torch.from_numpy(np.stack([r["pc_type"].astype(np.int64) for r in recs])),
+        "pc_time": torch.from_numpy(
+            np.stack([r["pc_frames"] / max(n_frames - 1, 1) for r in recs]).astype(np.float32)
+        ),
+    }
+    if with_sdf:
+        out["sdf_query"] = torch.from_numpy(np.stack([stats.pos(r["sdf_query"]) for r in recs]))
+        out["sdf_value"] = torch.from_numpy(np.stack([stats.dist(r["sdf_value"]) for r in recs]))
+    if with_mesh_context:
+        out["mesh_ctx"] = [torch.from_numpy(stats.pos(r["mesh_pos"])) for r in recs]
+    return out
 
 
 class EpisodeSampler(Sampler[list[Episode]]):
@@ -257,6 +281,26 @@ def _pad(xs: Sequence[torch.Tensor], dim: int, value=0) -> torch.Tensor:
     return torch.stack(out)
 
 
+def collate_targets(tg: list[dict]) -> TargetBatch:
+    """Pad the nodes and edges of ``target_sample`` dicts to the largest graph."""
+    n_nodes = [t["node_type"].shape[0] for t in tg]
+    node_mask = _pad([torch.ones(n, dtype=torch.bool) for n in n_nodes], 0, False)
+    # padded edges point at node 0 and are masked out
+    edges = _pad([t["edges"] for t in tg], 1, 0)
+    edge_mask = _pad([torch.ones(t["edges"].shape[1], dtype=torch.bool) for t in tg], 0, False)
+    T = tg[0]["mesh_pos"].shape[0]
+    return TargetBatch(
+        mesh_pos=_pad([t["mesh_pos"] for t in tg], 1),
+        node_type=_pad([t["node_type"] for t in tg], 0, 1),  # padding counts as clamped
+        node_mask=node_mask,
+        edges=edges,
+        edge_mask=edge_mask,
+        edge_type=_pad([t["edge_type"] for t in tg], 0),
+        time=torch.linspace(0, 1, T),
+        node_load=_pad([t["node_load"] for t in tg], 1) if "node_load" in tg[0] else None,
+    )
+
+
 def collate(samples: list[dict]) -> TaskBatch:
     """Pad nodes and edges to the largest graph of the batch and build a ``TaskBatch``.
 
@@ -268,22 +312,7 @@ def collate(samples: list[dict]) -> TaskBatch:
         for t in [s["target"], *s.get("extra_targets", [])]:
             tg.append(t)
             owner.append(b)
-    n_nodes = [t["node_type"].shape[0] for t in tg]
-    node_mask = _pad([torch.ones(n, dtype=torch.bool) for n in n_nodes], 0, False)
-    # padded edges point at node 0 and are masked out
-    edges = _pad([t["edges"] for t in tg], 1, 0)
-    edge_mask = _pad([torch.ones(t["edges"].shape[1], dtype=torch.bool) for t in tg], 0, False)
-    T = tg[0]["mesh_pos"].shape[0]
-    target = TargetBatch(
-        mesh_pos=_pad([t["mesh_pos"] for t in tg], 1),
-        node_type=_pad([t["node_type"] for t in tg], 0, 1),  # padding counts as clamped
-        node_mask=node_mask,
-        edges=edges,
-        edge_mask=edge_mask,
-        edge_type=_pad([t["edge_type"] for t in tg], 0),
-        time=torch.linspace(0, 1, T),
-        node_load=_pad([t["node_load"] for t in tg], 1) if "node_load" in tg[0] else None,
-    )
+    target = collate_targets(tg)
     cx = [s["context"] for s in samples]
     C = cx[0]["pc_pos"].shape[0]
     mesh_pos = mesh_node_mask = None
