@@ -7,6 +7,7 @@ import pytest
 from conftest import BIN
 
 from peach.cli.demo import parse_args, plan
+from peach.errors import ConfigError
 
 
 def _args(run) -> dict[str, str]:
@@ -49,7 +50,7 @@ def test_user_overrides_win_and_no_key_is_given_twice():
     "argv, expect", [(["long=maybe"], "long must be true or false"), (["seed"], "key=value")]
 )
 def test_bad_arguments_are_refused(argv, expect):
-    with pytest.raises(SystemExit, match=expect):
+    with pytest.raises(ConfigError, match=expect):
         parse_args(argv)
 
 

@@ -71,7 +71,13 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tiny_data, uninterrupted
     a = json.loads((uninterrupted / "metrics.json").read_text())
     b = json.loads((tmp_path / "metrics.json").read_text())
     assert b["train"]["resumed_from_step"] == killed_at and b["train"]["steps"] == 30
-    assert a["test"] == b["test"]  # value for value
+
+    def results(m: dict) -> dict:  # all but the timings and where the run resumed
+        return {k: v for k, v in m.items() if k not in ("speed", "train", "run")} | {
+            "steps": m["train"]["steps"]
+        }
+
+    assert results(a) == results(b)  # value for value: test MSEs, parameter MSE, sizes
     # the CSV history before the kill is kept and continued, not started over
     rows = (tmp_path / "csv" / "metrics.csv").read_text().splitlines()
     ref = (uninterrupted / "csv" / "metrics.csv").read_text().splitlines()

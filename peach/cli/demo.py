@@ -31,6 +31,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from peach.errors import ConfigError
+
 # The demo measures accuracy on clean simulated clouds; the sensor-artifact augmentation
 # (on by default, meant for real depth data) is off so the recorded result stays comparable.
 RUNS = (
@@ -72,7 +74,7 @@ def parse_args(argv: list[str]) -> tuple[dict[str, str], list[str]]:
     extra = []
     for a in argv:
         if "=" not in a:
-            raise SystemExit(f"peach-demo: expected key=value, got {a!r}")
+            raise ConfigError(f"expected key=value, got {a!r}")
         k, v = a.split("=", 1)
         if k in OWN:
             own[k] = v
@@ -80,7 +82,7 @@ def parse_args(argv: list[str]) -> tuple[dict[str, str], list[str]]:
             extra.append(a)
     own["long"] = own["long"].lower()
     if own["long"] not in ("true", "false"):
-        raise SystemExit(f"peach-demo: long must be true or false, got {own['long']!r}")
+        raise ConfigError(f"long must be true or false, got {own['long']!r}")
     if own["runs_dir"] is None:
         own["runs_dir"] = "runs/demo_long" if own["long"] == "true" else "runs/demo"
     return own, extra
@@ -186,17 +188,22 @@ def report(results: dict[str, dict]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    own, extra = parse_args(sys.argv[1:] if argv is None else argv)
-    subprocess.run(
+    try:
+        own, extra = parse_args(sys.argv[1:] if argv is None else argv)
+    except ConfigError as exc:
+        print(f"peach-demo: error: {exc}", file=sys.stderr)
+        return 2
+    data = subprocess.run(
         [
             _bin("peach-data"),
             "scene=deforming_block",
             f"preset={own['preset']}",
             f"data_dir={own['data_dir']}",
             f"jobs={own['jobs']}",
-        ],
-        check=True,
+        ]
     )
+    if data.returncode:  # peach-data has printed why
+        return data.returncode
     runs, together = plan(own, extra)
     todo = []
     for run in runs:
