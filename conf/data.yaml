@@ -12,6 +12,8 @@ seed: 0                  # fixes every task and trajectory, whatever `jobs` is
 jobs: 2                  # worker processes
 progress: true
 verify: false            # true: check every split file (checksums, shapes, values), generate nothing
+shard: null              # "I/N": make shard I of N (jobs on several machines sharing data_dir)
+assemble: false          # true: assemble the splits whose trajectories are all staged, generate nothing
 
 hydra:
   run:
@@ -26,6 +28,7 @@ hydra:
       Usage: peach-data scene=<name> preset=<tiny|small|paper> data_dir=<dir> [seed=0] [jobs=2]
       Resumable: rerun the same command after an interruption.
       Check existing files: peach-data scene=<name> preset=<p> data_dir=<dir> verify=true
+      On N machines: peach-data ... shard=I/N (I = 0..N-1); the last shard assembles the files
     footer: ""
     template: |
       ${hydra.help.header}

@@ -140,7 +140,20 @@ DATA_RULES = (
     Rule("jobs", "int", low=1),
     Rule("progress", "bool"),
     Rule("verify", "bool"),
+    Rule("assemble", "bool"),
 )
+
+
+def parse_shard(value: object) -> tuple[int, int] | None:
+    """``"I/N"`` -> (I, N) with 0 <= I < N; None for null; ``ConfigError`` otherwise."""
+    if value is None:
+        return None
+    parts = str(value).split("/")
+    if len(parts) == 2 and all(p.strip().isdigit() for p in parts):
+        i, n = (int(p) for p in parts)
+        if 0 <= i < n:
+            return i, n
+    raise ConfigError(f"shard={value!r}: expected I/N with 0 <= I < N, e.g. shard=0/4")
 
 
 def _train_relations(cfg: Mapping) -> list[str]:
@@ -154,5 +167,13 @@ def check_train(cfg: Mapping) -> None:
     check(cfg, TRAIN_RULES, _train_relations)
 
 
+def _data_relations(cfg: Mapping) -> list[str]:
+    try:
+        parse_shard(_get(cfg, "shard") if _get(cfg, "shard") is not _MISSING else None)
+    except ConfigError as exc:
+        return [str(exc)]
+    return []
+
+
 def check_data(cfg: Mapping) -> None:
-    check(cfg, DATA_RULES)
+    check(cfg, DATA_RULES, _data_relations)

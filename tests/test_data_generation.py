@@ -200,3 +200,34 @@ def test_plot_sample_draws_and_names_a_missing_task(tiny_data, tmp_path):
         plot_trajectory(path, tmp_path / "q.png", task=99)
     with pytest.raises(DataError, match=r"no trajectory 42 \(--traj\)"):
         plot_trajectory(path, tmp_path / "q.png", traj=42)
+
+
+def test_shards_in_any_order_make_the_unsharded_files(tiny_data, tmp_path):
+    """Three shards, run out of order (the last one assembles), give every dataset and
+    attribute of the unsharded run; assembling early names what is missing."""
+    from peach.data.generate import generate
+    from peach.errors import DataError
+
+    d = tmp_path / "sharded"
+    out = d / "deforming_block" / "tiny"
+    quiet = {"jobs": 1, "progress": False, "log": lambda _m: None}
+    first = generate("deforming_block", "tiny", d, shard=(2, 3), **quiet)
+    assert first["shard"] == "2/3" and set(first["waiting_for"]) == {"train", "val", "test"}
+    staged = len(list((out / ".staging").rglob("traj_*.npz")))
+    assert staged == first["generated"] and 0 < staged < 28
+    with pytest.raises(DataError, match="still missing per split"):
+        generate("deforming_block", "tiny", d, assemble_only=True, **quiet)
+    assert generate("deforming_block", "tiny", d, shard=(0, 3), **quiet)["waiting_for"]
+    last = generate("deforming_block", "tiny", d, shard=(1, 3), **quiet)
+    assert "waiting_for" not in last and not (out / ".staging").exists()
+    for split in ("train", "val", "test"):
+        _same(
+            _read_all(out / f"{split}.h5"),
+            _read_all(tiny_data / "deforming_block" / "tiny" / f"{split}.h5"),
+        )
+
+
+def test_bad_shard_is_refused(tmp_path):
+    p = run_cli("peach-data", "preset=tiny", f"data_dir={tmp_path / 'd'}", "shard=3/3", check=False)
+    assert p.returncode == 2 and "shard='3/3': expected I/N with 0 <= I < N" in p.stderr
+    assert not (tmp_path / "d").exists()

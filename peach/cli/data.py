@@ -35,12 +35,14 @@ def run(cfg: DictConfig) -> dict:
     from omegaconf import OmegaConf
 
     from peach.data.generate import generate
-    from peach.settings import check_data
+    from peach.settings import check_data, parse_shard
 
     check_data(OmegaConf.to_container(cfg, resolve=True))
     if cfg.get("verify", False):
         return verify(cfg)
     return generate(
+        shard=parse_shard(cfg.get("shard")),
+        assemble_only=bool(cfg.get("assemble", False)),
         scene_name=str(cfg.scene.name),
         preset_name=str(cfg.preset.data),
         data_dir=str(cfg.data_dir),

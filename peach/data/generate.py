@@ -229,93 +229,176 @@ def generate(
     jobs: int = 2,
     progress: bool = True,
     log: Callable[[str], None] = print,
+    shard: tuple[int, int] | None = None,
+    assemble_only: bool = False,
 ) -> dict:
-    """Generate every split of one scene at one preset; returns a summary dict."""
+    """Generate every split of one scene at one preset; returns a summary dict.
+
+    ``shard=(i, n)`` makes only the trajectories whose index (over splits, tasks and
+    trajectories, in that order) is ``i`` modulo ``n``: n such jobs may run at once, on
+    machines sharing ``data_dir``; whichever finds every trajectory of a split staged
+    assembles it. ``assemble_only`` assembles what is complete and generates nothing.
+    """
     scene = build_scene(scene_name)
     preset = scene.preset(preset_name)
     if jobs < 1:
         raise DataError(f"jobs must be >= 1, got {jobs}")
+    if shard is not None and not 0 <= shard[0] < shard[1]:
+        raise DataError(f"shard={shard[0]}/{shard[1]}: expected I/N with 0 <= I < N")
     data_dir = Path(data_dir)
     prepare_data_dir(data_dir)
     out_dir = data_dir / scene_name / preset_name
     out_dir.mkdir(parents=True, exist_ok=True)
-    # concurrent jobs of a sweep that all find the data missing: one builds, the others wait
-    with open(out_dir / ".lock", "w") as lock:
-        fcntl.flock(lock, fcntl.LOCK_EX)
-        return _generate_locked(
-            scene, preset, scene_name, preset_name, data_dir, out_dir, seed, jobs, progress, log
-        )
-
-
-def _generate_locked(
-    scene: Scene,
-    preset: ScenePreset,
-    scene_name: str,
-    preset_name: str,
-    data_dir: Path,
-    out_dir: Path,
-    seed: int,
-    jobs: int,
-    progress: bool,
-    log: Callable[[str], None],
-) -> dict:
     staging = out_dir / ".staging"
-
-    todo_splits = []
-    for split in preset.tasks:
-        final = split_path(data_dir, scene_name, preset_name, split)
-        if final.exists():
-            attrs = check_file(final, scene=scene_name, dim=scene.dim, preset=preset_name)
-            if int(attrs["seed"]) != seed:
-                raise DataError(
-                    f"{final} was generated with seed {int(attrs['seed'])}, this run asks for "
-                    f"seed {seed}; use another data_dir or delete the file"
-                )
-            continue
-        todo_splits.append(split)
-    if todo_splits:
-        _check_manifest(
-            staging,
-            {
-                "scene": scene_name,
-                "preset": preset_name,
-                "seed": seed,
-                "scene_version": scene.version,
-                "format_version": FORMAT_VERSION,
-            },
-        )
-
-    units, done = [], 0
-    for split in todo_splits:
-        for i in range(preset.tasks[split]):
-            for j in range(preset.trajectories_per_task):
-                if (staging / split / task_name(i) / f"{traj_name(j)}.npz").exists():
-                    done += 1
-                else:
-                    units.append(_Unit(split, i, j))
-    total = done + len(units)
+    job = _Job(scene, preset, scene_name, preset_name, data_dir, staging, seed)
     t0 = time.perf_counter()
     unit_seconds: list[float] = []
-    if units:
+    # concurrent jobs of a sweep that all find the data missing: one builds, the others wait;
+    # shards hold the lock only to check the staging area and to assemble
+    with _locked(out_dir):
+        todo = job.pending_splits()
+        if shard is None and not assemble_only:
+            job.run(todo, None, jobs, progress, log, unit_seconds)
+            job.assemble(todo)
+            return summarize(
+                data_dir, scene_name, preset_name, time.perf_counter() - t0, unit_seconds
+            )
+    if not assemble_only:
+        job.run(todo, shard, jobs, progress, log, unit_seconds)
+    with _locked(out_dir):
+        todo = job.pending_splits()
+        missing = job.missing(todo)
+        job.assemble([s for s in todo if not missing.get(s)])
+    waiting = {s: n for s, n in missing.items() if n}
+    if assemble_only and waiting:
+        raise DataError(
+            f"{out_dir}: cannot assemble yet, trajectories still missing per split {waiting}; "
+            "run the missing shards (or peach-data without shard=) first"
+        )
+    if waiting:
+        return {
+            "scene": scene_name,
+            "preset": preset_name,
+            "shard": f"{shard[0]}/{shard[1]}" if shard else None,
+            "generated": len(unit_seconds),
+            "waiting_for": waiting,
+        }
+    summary = summarize(data_dir, scene_name, preset_name, time.perf_counter() - t0, unit_seconds)
+    return summary | ({"shard": f"{shard[0]}/{shard[1]}"} if shard else {})
+
+
+class _locked:
+    """An exclusive ``flock`` on ``<out_dir>/.lock`` for the duration of a ``with`` block."""
+
+    def __init__(self, out_dir: Path) -> None:
+        self.path = out_dir / ".lock"
+
+    def __enter__(self) -> None:
+        self.f = open(self.path, "w")
+        fcntl.flock(self.f, fcntl.LOCK_EX)
+
+    def __exit__(self, *exc) -> None:
+        self.f.close()  # closing releases the lock
+
+
+@dataclass
+class _Job:
+    scene: Scene
+    preset: ScenePreset
+    scene_name: str
+    preset_name: str
+    data_dir: Path
+    staging: Path
+    seed: int
+
+    def final(self, split: str) -> Path:
+        return split_path(self.data_dir, self.scene_name, self.preset_name, split)
+
+    def staged(self, u: _Unit) -> Path:
+        return self.staging / u.split / task_name(u.task) / f"{traj_name(u.traj)}.npz"
+
+    def pending_splits(self) -> list[str]:
+        """Splits without a final file (an existing one must match the seed and preset)."""
+        todo = []
+        for split in self.preset.tasks:
+            final = self.final(split)
+            if final.exists():
+                attrs = check_file(
+                    final, scene=self.scene_name, dim=self.scene.dim, preset=self.preset_name
+                )
+                if int(attrs["seed"]) != self.seed:
+                    raise DataError(
+                        f"{final} was generated with seed {int(attrs['seed'])}, this run asks for "
+                        f"seed {self.seed}; use another data_dir or delete the file"
+                    )
+                continue
+            todo.append(split)
+        if todo:
+            _check_manifest(
+                self.staging,
+                {
+                    "scene": self.scene_name,
+                    "preset": self.preset_name,
+                    "seed": self.seed,
+                    "scene_version": self.scene.version,
+                    "format_version": FORMAT_VERSION,
+                },
+            )
+        return todo
+
+    def units(self, splits: list[str]) -> list[_Unit]:
+        """Every trajectory of ``splits`` in the fixed order that shards partition."""
+        return [
+            _Unit(split, i, j)
+            for split in self.preset.tasks
+            if split in splits
+            for i in range(self.preset.tasks[split])
+            for j in range(self.preset.trajectories_per_task)
+        ]
+
+    def missing(self, splits: list[str]) -> dict[str, int]:
+        out = {s: 0 for s in splits}
+        for u in self.units(splits):
+            out[u.split] += not self.staged(u).exists()
+        return out
+
+    def run(self, splits, shard, jobs, progress, log, unit_seconds) -> None:
+        units = self.units(splits)
+        if shard is not None:
+            units = [u for k, u in enumerate(units) if k % shard[1] == shard[0]]
+        todo = [u for u in units if not self.staged(u).exists()]
+        done = len(units) - len(todo)
+        if not todo:
+            return
         if done:
-            log(f"resuming: {done}/{total} trajectories already generated")
+            log(f"resuming: {done}/{len(units)} trajectories already generated")
         _run_all(
-            scene_name, preset_name, seed, units, staging, jobs, progress, done, total, unit_seconds
+            self.scene_name,
+            self.preset_name,
+            self.seed,
+            todo,
+            self.staging,
+            jobs,
+            progress,
+            done,
+            len(units),
+            unit_seconds,
         )
-    for split in todo_splits:
-        _assemble(
-            scene,
-            preset_name,
-            preset,
-            seed,
-            split,
-            staging / split,
-            split_path(data_dir, scene_name, preset_name, split),
-        )
-        shutil.rmtree(staging / split)
-    if staging.exists() and not any(p.is_dir() for p in staging.iterdir()):
-        shutil.rmtree(staging)
-    return summarize(data_dir, scene_name, preset_name, time.perf_counter() - t0, unit_seconds)
+
+    def assemble(self, splits: list[str]) -> None:
+        for split in splits:
+            _assemble(
+                self.scene,
+                self.preset_name,
+                self.preset,
+                self.seed,
+                split,
+                self.staging / split,
+                self.final(split),
+            )
+            shutil.rmtree(self.staging / split)
+        if self.staging.exists() and not any(p.is_dir() for p in self.staging.iterdir()):
+            shutil.rmtree(self.staging)
 
 
 def _run_all(
