@@ -1,0 +1,132 @@
+"""``peach-bench --scene deforming_block --size small --method peach [--checkpoint CKPT]
+[--threads 1 2] [--repeats 7] [--json FILE]``: speed of a model on a scene's real shapes.
+
+No dataset is needed: one trajectory of the scene's own FEM (timed, for the FEM column)
+gives every shape, and the model is built from the training config at ``--size`` with random
+weights (speed does not depend on the weights) or loaded from ``--checkpoint``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+from datetime import date
+from pathlib import Path
+
+from peach.errors import PeachError
+
+PROG = "peach-bench"
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog=PROG, description=__doc__.split("\n\n")[1].replace("\n", " "))
+    p.add_argument("--scene", default="deforming_block")
+    p.add_argument(
+        "--size", default="small", help="preset whose sizes build the model (tiny|small|paper)"
+    )
+    p.add_argument("--method", default="peach")
+    p.add_argument("--checkpoint", default=None, help="time a trained model instead")
+    p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
+    p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--fem-trajectories", type=int, default=3)
+    p.add_argument("--json", default=None, metavar="FILE", help="write the figures to FILE")
+    p.add_argument("overrides", nargs="*", help="peach-train config overrides (key=value)")
+    return p
+
+
+def build(args) -> tuple:
+    import torch
+    from hydra import compose, initialize_config_dir
+    from omegaconf import OmegaConf
+
+    from peach.paths import conf_dir
+    from peach.speed import scene_workload
+    from peach.training.module import PeachModule
+    from peach.training.run import model_config
+
+    if args.repeats < 1 or min(args.threads) < 1:
+        raise PeachError("--repeats and --threads must be >= 1")
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
+        cfg = compose(
+            "train",
+            overrides=[
+                f"scene={args.scene}",
+                f"preset={args.size}",
+                f"method={args.method}",
+                *args.overrides,
+            ],
+        )
+    torch.manual_seed(0)
+    if args.checkpoint:
+        import peach
+
+        module = peach.load(args.checkpoint).module
+        w = scene_workload(args.scene, args.size, module.spec.latent_dim, args.fem_trajectories)
+    else:
+        w = scene_workload(args.scene, args.size, int(cfg.sizes.latent_dim), args.fem_trajectories)
+        module = PeachModule(
+            model_cfg=model_config(cfg),
+            spec=w.spec.__dict__,
+            stats=w.stats.to_dict(),
+            optim={"lr": 1e-4, "weight_decay": 0.0, "max_steps": 1},
+            augment={"enabled": False},
+        )
+    return module, w, OmegaConf.to_container(cfg.sizes, resolve=True), int(cfg.trainer.batch_size)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    import numpy as np
+    import torch
+
+    from peach.speed import measure
+
+    try:
+        module, w, sizes, batch_size = build(args)
+    except PeachError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    result = {
+        "scene": args.scene,
+        "size": args.size,
+        "method": args.method,
+        "checkpoint": args.checkpoint,
+        "overrides": args.overrides,
+        "sizes": sizes,
+        "n_params": module.n_params(),
+        "shapes": {
+            "frames": w.spec.n_frames,
+            "nodes": int(w.record["mesh_pos"].shape[1]),
+            "observed_frames": w.spec.n_observed,
+            "points": w.spec.n_points,
+        },
+        "fem_ms_per_trajectory": round(float(np.median(w.fem_s)) * 1e3, 1),
+        "machine": {
+            "cpu_count": os.cpu_count(),
+            "platform": platform.platform(),
+            "torch": torch.__version__,
+        },
+        "date": date.today().isoformat(),
+        "by_threads": {},
+    }
+    for t in args.threads:
+        torch.set_num_threads(t)
+        result["by_threads"][str(t)] = measure(module, w, args.repeats, train_batch=batch_size)
+    first = result["by_threads"][str(args.threads[0])]
+    result |= {"threads": args.threads[0], **first}
+    text = json.dumps(result, indent=2)
+    if args.json:
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(path.name + ".tmp")
+        tmp.write_text(text)
+        os.replace(tmp, path)
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

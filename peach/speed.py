@@ -1,0 +1,180 @@
+"""Speed of a model at a scene's real shapes, with no dataset: encode, rollout, FEM, training.
+
+One trajectory is generated with the scene's own FEM (timed: the FEM cost per trajectory)
+and gives every shape; the model is built from the training config at the chosen size with
+random weights (or loaded from a checkpoint).  Repeats of all measurements alternate, so a
+slow spell of a shared machine spreads over all of them instead of biasing one; each figure
+is the median with its spread (min, max).
+"""
+
+from __future__ import annotations
+
+import resource
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from peach.data.dataset import collate, context_sample, target_sample
+from peach.data.normalize import Stats
+from peach.interfaces import ModelSpec
+
+BATCHES = (1, 16, 64)
+CONTEXTS = tuple(range(1, 9))
+MATMUL = (50000, 144, 48)  # [M, K] x [K, N]: the shape of an edge MLP's first layer
+
+
+@dataclass
+class Workload:
+    """What one model at one size is timed on."""
+
+    spec: ModelSpec
+    stats: Stats
+    record: dict  # one generated trajectory (world units)
+    fem_s: list[float]  # seconds of each FEM trajectory generated
+
+
+def scene_workload(
+    scene_name: str, preset: str, latent_dim: int, n_fem: int = 3, seed: int = 0
+) -> Workload:
+    """Generate ``n_fem`` trajectories of ``scene_name`` at ``preset`` (timed) and derive the
+    model's shapes and normalisation from them."""
+    from peach.registry import SCENES
+
+    scene = SCENES.get(scene_name)()
+    pre = scene.preset(preset)
+    rng = np.random.default_rng(seed)
+    params = scene.sample_params(rng, "train", pre)
+    fem_s, record = [], None
+    for k in range(n_fem):
+        t0 = time.perf_counter()
+        record = scene.generate_trajectory(params, np.random.default_rng([seed, k]), pre)
+        fem_s.append(time.perf_counter() - t0)
+    x = record["mesh_pos"].astype(np.float64).reshape(-1, scene.dim)
+    lo = [scene.param_ranges[n][0] for n in scene.param_names]
+    hi = [scene.param_ranges[n][1] for n in scene.param_names]
+    load = record.get("node_load")
+    stats = Stats(
+        pos_mean=x.mean(0).tolist(),
+        pos_scale=float(np.sqrt(x.var(0).mean())),
+        param_min=lo,
+        param_max=hi,
+        load_scale=float(np.sqrt((load**2).mean())) if load is not None and load.any() else 1.0,
+    )
+    spec = ModelSpec(
+        dim=scene.dim,
+        n_params=len(scene.param_names),
+        n_frames=record["mesh_pos"].shape[0],
+        n_observed=record["pc_pos"].shape[0],
+        n_points=record["pc_pos"].shape[1],
+        latent_dim=latent_dim,
+        has_load=load is not None,
+    )
+    return Workload(spec, stats, record, fem_s)
+
+
+def _batch(w: Workload, n_context: int, n_targets: int, with_sdf: bool, with_mesh: bool):
+    ctx = context_sample([w.record] * n_context, w.stats, w.spec.n_frames, with_sdf, with_mesh)
+    tgt = target_sample(w.record, w.stats)
+    params = torch.zeros(w.spec.n_params)
+    return collate(
+        [{"context": ctx, "target": tgt, "params": params, "task_id": i} for i in range(n_targets)]
+    )
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+
+
+def _summary(ts: Sequence[float], scale: float = 1e3) -> dict:
+    a = np.asarray(ts) * scale
+    return {
+        "median": round(float(np.median(a)), 3),
+        "min": round(float(a.min()), 3),
+        "max": round(float(a.max()), 3),
+    }
+
+
+def matmul_rate(repeats: int = 5) -> float:
+    """GFLOP/s of one ``MATMUL`` product at the current thread count (the reference rate)."""
+    m, k, n = MATMUL
+    a, b = torch.randn(m, k), torch.randn(k, n)
+    a @ b
+    ts = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        a @ b
+        ts.append(time.perf_counter() - t0)
+    return 2 * m * k * n / float(np.median(ts)) / 1e9
+
+
+def rollout_gflops(module, batch, latent) -> float:
+    """Matmul/convolution operations of one rollout (torch's FlopCounterMode), in GFLOP."""
+    from torch.utils.flop_counter import FlopCounterMode
+
+    with FlopCounterMode(display=False) as fc:
+        module.simulator.rollout(batch.target, latent)
+    return fc.get_total_flops() / 1e9
+
+
+def measure(
+    module, w: Workload, repeats: int = 7, batches: Sequence[int] = BATCHES, train_batch: int = 2
+) -> dict:
+    """Encode (C = 1..8), rollout per trajectory (per batch size), training step; alternating
+    ``repeats`` rounds after one warm-up round."""
+    with_sdf = "sdf" in module.aux
+    with_mesh = module.encoder.consumes == "mesh"
+    enc_batches = {c: _batch(w, c, 1, False, with_mesh) for c in CONTEXTS}
+    roll_batches = {b: _batch(w, 1, b, False, with_mesh) for b in batches}
+    train = _batch(w, max(CONTEXTS), train_batch, with_sdf, with_mesh)
+    opt = torch.optim.AdamW(module.parameters(), lr=1e-4)
+
+    @torch.no_grad()
+    def encode(c: int) -> None:
+        module.encode(enc_batches[c])
+
+    with torch.no_grad():
+        _, latent1 = module.encode(enc_batches[1])
+
+    @torch.no_grad()
+    def rollout(b: int) -> None:
+        z = None if latent1 is None else latent1.expand(b, -1)
+        module.simulator.rollout(roll_batches[b].target, z)
+
+    def step() -> None:
+        module.train()
+        opt.zero_grad(set_to_none=True)
+        module.losses(train)["total"].backward()
+        opt.step()
+        module.eval()
+
+    jobs: dict[str, Callable[[], None]] = {f"encode_{c}": (lambda c=c: encode(c)) for c in CONTEXTS}
+    jobs |= {f"rollout_{b}": (lambda b=b: rollout(b)) for b in batches}
+    jobs["train_step"] = step
+    module.eval()
+    times: dict[str, list[float]] = {k: [] for k in jobs}
+    for r in range(repeats + 1):
+        for k, fn in jobs.items():
+            t0 = time.perf_counter()
+            fn()
+            if r:  # round 0 warms up
+                times[k].append(time.perf_counter() - t0)
+    z1 = None if latent1 is None else latent1
+    gflop = rollout_gflops(module, roll_batches[1], z1)
+    roll1 = float(np.median(times["rollout_1"]))
+    return {
+        "encode_ms": {str(c): _summary(times[f"encode_{c}"])["median"] for c in CONTEXTS},
+        "encode_ms_spread": {str(c): _summary(times[f"encode_{c}"]) for c in CONTEXTS},
+        "rollout_ms_per_trajectory": {
+            str(b): round(float(np.median(times[f"rollout_{b}"])) * 1e3 / b, 3) for b in batches
+        },
+        "rollout_ms_spread": {str(b): _summary(times[f"rollout_{b}"]) for b in batches},
+        "train_step_ms": _summary(times["train_step"]),
+        "train_batch": train_batch,
+        "rollout_gflops": round(gflop, 4),
+        "rollout_gflops_per_s": round(gflop / roll1, 2),
+        "matmul_gflops_per_s": round(matmul_rate(), 2),
+        "peak_rss_mb": round(_rss_mb(), 1),
+    }

@@ -1,0 +1,35 @@
+"""peach-bench on the tiny preset: every figure the speed page and the report read."""
+
+import json
+
+from conftest import run_cli
+
+
+def test_bench_writes_the_figures(tmp_path):
+    out = tmp_path / "b.json"
+    run_cli(
+        "peach-bench",
+        "--size",
+        "tiny",
+        "--threads",
+        "1",
+        "--repeats",
+        "1",
+        "--fem-trajectories",
+        "1",
+        "--json",
+        str(out),
+    )
+    r = json.loads(out.read_text())
+    assert set(r["encode_ms"]) == {str(c) for c in range(1, 9)}
+    assert set(r["rollout_ms_per_trajectory"]) == {"1", "16", "64"}
+    positive = [*r["encode_ms"].values(), *r["rollout_ms_per_trajectory"].values()]
+    positive += [r["fem_ms_per_trajectory"], r["rollout_gflops"], r["matmul_gflops_per_s"]]
+    assert all(v > 0 for v in positive)
+    assert r["train_step_ms"]["min"] <= r["train_step_ms"]["median"] <= r["train_step_ms"]["max"]
+    assert r["shapes"]["frames"] == 12 and r["by_threads"]["1"]["encode_ms"] == r["encode_ms"]
+
+
+def test_bench_refuses_bad_arguments(tmp_path):
+    p = run_cli("peach-bench", "--size", "tiny", "--repeats", "0", check=False)
+    assert p.returncode == 2 and "--repeats and --threads must be >= 1" in p.stderr
