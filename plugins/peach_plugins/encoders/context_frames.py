@@ -11,7 +11,6 @@ from torch import Tensor
 
 from peach.data.batch import ContextBatch
 from peach.errors import DataError
-from peach_plugins.encoders.peach_encoder.patches import batched_gather
 
 
 @dataclass
@@ -58,6 +57,9 @@ def real_context_frames(
     if points_per_frame is not None and points_per_frame < p and g > 0:
         if sample is None:
             raise ValueError("points_per_frame needs a sample function")
+        # imported here: the peach encoder's package imports this module
+        from peach_plugins.encoders.peach_encoder.patches import batched_gather
+
         frames = pos.reshape(g * k, p, d)
         sub = sample(frames, points_per_frame)  # [G*K', P']
         pos = batched_gather(frames, sub).reshape(g, k, points_per_frame, d)
