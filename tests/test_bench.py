@@ -32,4 +32,4 @@ def test_bench_writes_the_figures(tmp_path):
 
 def test_bench_refuses_bad_arguments(tmp_path):
     p = run_cli("peach-bench", "--size", "tiny", "--repeats", "0", check=False)
-    assert p.returncode == 2 and "--repeats and --threads must be >= 1" in p.stderr
+    assert p.returncode == 2 and "--repeats, --threads and --batches must be >= 1" in p.stderr

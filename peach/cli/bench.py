@@ -31,6 +31,9 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint", default=None, help="time a trained model instead")
     p.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     p.add_argument("--repeats", type=int, default=7)
+    p.add_argument(
+        "--batches", type=int, nargs="+", default=[1, 16, 64], help="rollout batch sizes"
+    )
     p.add_argument("--fem-trajectories", type=int, default=3)
     p.add_argument("--json", default=None, metavar="FILE", help="write the figures to FILE")
     p.add_argument("overrides", nargs="*", help="peach-train config overrides (key=value)")
@@ -47,8 +50,8 @@ def build(args) -> tuple:
     from peach.training.module import PeachModule
     from peach.training.run import model_config
 
-    if args.repeats < 1 or min(args.threads) < 1:
-        raise PeachError("--repeats and --threads must be >= 1")
+    if args.repeats < 1 or min(args.threads) < 1 or min(args.batches) < 1:
+        raise PeachError("--repeats, --threads and --batches must be >= 1")
     with initialize_config_dir(str(conf_dir()), version_base="1.3"):
         cfg = compose(
             "train",
@@ -114,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     for t in args.threads:
         torch.set_num_threads(t)
-        result["by_threads"][str(t)] = measure(module, w, args.repeats, train_batch=batch_size)
+        result["by_threads"][str(t)] = measure(
+            module, w, args.repeats, batches=args.batches, train_batch=batch_size
+        )
     first = result["by_threads"][str(args.threads[0])]
     result |= {"threads": args.threads[0], **first}
     text = json.dumps(result, indent=2)
