@@ -39,8 +39,8 @@ class Workload:
 def scene_workload(
     scene_name: str, preset: str, latent_dim: int, n_fem: int = 3, seed: int = 0
 ) -> Workload:
-    """Generate ``n_fem`` trajectories of ``scene_name`` at ``preset`` (timed) and derive the
-    model's shapes and normalisation from them."""
+    """Generate ``n_fem`` trajectories of ``scene_name`` at ``preset`` (timed, after one
+    untimed warm-up trajectory) and derive the model's shapes and normalisation from them."""
     from peach.registry import SCENES
 
     scene = SCENES.get(scene_name)()
@@ -48,10 +48,11 @@ def scene_workload(
     rng = np.random.default_rng(seed)
     params = scene.sample_params(rng, "train", pre)
     fem_s, record = [], None
-    for k in range(n_fem):
+    for k in range(n_fem + 1):  # the first one warms up (imports, caches) and is not timed
         t0 = time.perf_counter()
         record = scene.generate_trajectory(params, np.random.default_rng([seed, k]), pre)
-        fem_s.append(time.perf_counter() - t0)
+        if k:
+            fem_s.append(time.perf_counter() - t0)
     x = record["mesh_pos"].astype(np.float64).reshape(-1, scene.dim)
     lo = [scene.param_ranges[n][0] for n in scene.param_names]
     hi = [scene.param_ranges[n][1] for n in scene.param_names]
