@@ -16,6 +16,7 @@ import sys
 from datetime import date
 from pathlib import Path
 
+import peach.cli._threads  # noqa: F401  (BLAS at one thread, as peach-data runs the FEM)
 from peach.errors import PeachError
 
 PROG = "peach-bench"
