@@ -27,7 +27,7 @@ def run_cli(
 
 @pytest.fixture(scope="session")
 def tiny_data(tmp_path_factory) -> Path:
-    """The real Deforming Block generator at its tiny preset, built once per session."""
+    """The real Deforming Block generator at its tiny preset, built once per test run."""
     d = tmp_path_factory.mktemp("data")
     run_cli(
         "peach-data",

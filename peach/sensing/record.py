@@ -1,6 +1,6 @@
 """The stored record of one simulated trajectory: its mesh plus what the sensors saw.
 
-Every scene stores the same fields (DESIGN.md, "Data format"); only the bodies, cameras and
+Every scene stores the same fields (docs/dataset_format.md); only the bodies, cameras and
 SDF box differ, so the scenes hand those over and this module does the sensing in a fixed
 order (observe, then SDF queries), which keeps the random stream, and so the data, the same
 for a given seed.
