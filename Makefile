@@ -8,6 +8,9 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.peach-installed
 DATA_DIR ?= data
 JOBS ?= 2
+# test processes: most tests start CLI processes whose start-up (imports) dominates, so two
+# workers on two cores halve the suite's wall time; TEST_WORKERS=0 runs it in one process
+TEST_WORKERS ?= 2
 
 .PHONY: setup demo demo-long data test lint clean
 
@@ -31,7 +34,7 @@ demo-long: setup
 	$(BIN)/peach-demo long=true data_dir=$(DATA_DIR) jobs=$(JOBS)
 
 test: setup
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS) --dist loadfile
 
 lint: setup
 	$(BIN)/ruff check . && $(BIN)/ruff format --check .

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 
 from peach.data.dataset import collate, context_sample, target_sample
-from peach.data.normalize import Stats
+from peach.data.normalize import Stats, nearest_neighbour_spacing
 from peach.interfaces import ModelSpec
 
 BATCHES = (1, 16, 64)
@@ -64,6 +64,8 @@ def scene_workload(
         param_max=hi,
         load_scale=float(np.sqrt((load**2).mean())) if load is not None and load.any() else 1.0,
     )
+    spacing = nearest_neighbour_spacing(list(record["pc_pos"].astype(np.float64)))
+    stats.point_spacing = None if spacing is None else spacing / stats.pos_scale
     spec = ModelSpec(
         dim=scene.dim,
         n_params=len(scene.param_names),
@@ -72,6 +74,7 @@ def scene_workload(
         n_points=record["pc_pos"].shape[1],
         latent_dim=latent_dim,
         has_load=load is not None,
+        point_spacing=stats.point_spacing,
     )
     return Workload(spec, stats, record, fem_s)
 

@@ -57,3 +57,18 @@ def test_disp_scale_is_rms_displacement_of_predicted_nodes(tiny_data):
     # stats saved before the field existed (old checkpoints) load with the neutral scale
     old = {k: v for k, v in stats.to_dict().items() if k != "disp_scale"}
     assert Stats.from_dict(old).disp_scale == 1.0
+
+
+def test_point_spacing_is_median_nearest_neighbour_distance(tiny_data):
+    from peach.data.normalize import nearest_neighbour_spacing
+
+    grid = np.stack(np.meshgrid(np.arange(4.0), np.arange(3.0)), -1).reshape(-1, 2) * 0.5
+    padded = np.concatenate([grid, grid[:3]])  # repeated points pad short clouds: count once
+    assert nearest_neighbour_spacing([padded]) == pytest.approx(0.5)
+    assert nearest_neighbour_spacing([grid[:1], grid[:1]]) is None
+    stats = compute_stats(TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5"))
+    store = TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5")
+    raw = nearest_neighbour_spacing([store.traj(i, 0)["pc_pos"][0] for i in range(store.n_tasks)])
+    # normalised units, the same order as a spacing taken on a few clouds
+    assert 0.5 < stats.point_spacing * stats.pos_scale / raw < 2.0
+    assert Stats.from_dict({**stats.to_dict(), "point_spacing": None}).point_spacing is None

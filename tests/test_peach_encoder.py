@@ -3,6 +3,7 @@ FPS / KNN / Fourier building blocks against brute-force references."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 import torch
 
 from peach.data.random_batch import random_task_batch
+from peach.errors import ConfigError
 from peach.interfaces.spec import ModelSpec
 from peach_plugins.aggregators.max_aggregator import MaxAggregator
 from peach_plugins.aggregators.mean_aggregator import MeanAggregator
@@ -67,6 +69,31 @@ def test_output_shapes(kw, n_tokens):
         assert loss.dim() == 0 and torch.isfinite(loss)
     assert set(param.metrics()) == {"param_mse"}
     assert "sdf_loss" in sdf.metrics()
+
+
+def test_sdf_queries_only_the_frames_with_tokens():
+    """With a frame stride, the SDF loss is blind to the frames the encoder skipped (and sees
+    them with ``query_frames="all"``)."""
+    enc, _, _ = _models(frame_stride=2)
+    batch = _batch()
+    out = enc(batch)
+    assert out.frames.tolist() == [0, 2, 4]
+    latent = SoftmaxAggregator(SPEC)(out.latents, batch.context.mask)
+    kw = dict(tau=enc.tau, token_dim=enc.token_dim, max_queries=None)
+    torch.manual_seed(0)
+    seen, every = SdfLoss(SPEC, SPEC.latent_dim, **kw), SdfLoss(SPEC, SPEC.latent_dim, **kw)
+    every.load_state_dict(seen.state_dict())
+    every.query_frames = "all"
+    ref_seen, ref_every = seen(out, latent, batch), every(out, latent, batch)
+    skipped = batch.context.sdf_value.clone()
+    skipped[:, :, 1::2] = -skipped[:, :, 1::2] + 5.0  # other targets on the skipped frames
+    changed = dataclasses.replace(
+        batch, context=dataclasses.replace(batch.context, sdf_value=skipped)
+    )
+    assert torch.equal(seen(out, latent, changed), ref_seen)
+    assert not torch.allclose(every(out, latent, changed), ref_every)
+    with pytest.raises(ConfigError, match="query_frames"):
+        SdfLoss(SPEC, SPEC.latent_dim, query_frames="odd")
 
 
 def test_gradients_reach_all_parameters():

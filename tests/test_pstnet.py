@@ -346,3 +346,21 @@ def test_config_errors():
     with pytest.raises(ConfigError):
         PstnetEncoder(ModelSpec(2, 2, 8, 6, 32, 0))
     PstnetEncoder(ModelSpec(2, 2, 8, 4, 32, 16))  # the generic plugin tests use K = 4
+
+
+def test_auto_radius_follows_the_point_spacing():
+    import dataclasses
+
+    spaced = dataclasses.replace(SPEC, point_spacing=0.02)
+    enc = PstnetEncoder(spaced, radius="auto", radius_per_spacing=2.0, points_per_frame=12, **SMALL)
+    # a 2D scene observes curves: 48 -> 12 points spreads them 4x
+    assert enc.radius == pytest.approx(2.0 * 0.02 * 4)
+    assert enc.layers[0].radius == pytest.approx(enc.radius)
+    sheet = dataclasses.replace(SPEC3, point_spacing=0.02)
+    enc3 = PstnetEncoder(sheet, radius="auto", points_per_frame=10, **SMALL)
+    assert enc3.radius == pytest.approx(2.0 * 0.02 * 2)  # surfaces: 40 -> 10 points, 2x
+    assert PstnetEncoder(spaced, radius=0.1, **SMALL).radius == 0.1  # a number is kept
+    with pytest.raises(ConfigError, match="point spacing"):
+        PstnetEncoder(SPEC, radius="auto", **SMALL)  # no spacing in the spec
+    with pytest.raises(ConfigError, match="radius"):
+        PstnetEncoder(spaced, radius="wide", **SMALL)

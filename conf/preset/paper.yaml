@@ -13,6 +13,7 @@ sizes:
   tokenizer_widths: [128, 256, 512]
   frame_stride: 1
   points_per_frame: null
+  pstnet_radius: 0.1             # PSTNet ball radius (normalised units; the paper's value)
   simulator_width: 128
   simulator_blocks: 15
   batch_size: 1

@@ -13,6 +13,7 @@ sizes:
   tokenizer_widths: [32, 64, 128]
   frame_stride: 2
   points_per_frame: 128
+  pstnet_radius: auto            # PSTNet ball radius: 2 point spacings at the encoder's cloud size
   simulator_width: 48
   simulator_blocks: 8
   batch_size: 2

@@ -13,6 +13,7 @@ sizes:
   tokenizer_widths: [16, 16, 32]
   frame_stride: 1
   points_per_frame: 32
+  pstnet_radius: auto
   simulator_width: 16
   simulator_blocks: 1
   batch_size: 2

@@ -17,7 +17,9 @@ class Stats:
     flagged in ``param_log`` (those a scene samples log-uniformly).  Loads: f / load_scale.
     ``disp_scale`` is the RMS displacement from the initial state of the predicted nodes (free
     and rigid; not clamped or scripted) in normalised units, the natural output scale of a
-    simulator that predicts displacements."""
+    simulator that predicts displacements.  ``point_spacing`` is the median distance from an
+    observed point to its nearest neighbour in the same frame (normalised units, at the stored
+    cloud size), the length scale of a point encoder's neighbourhoods."""
 
     pos_mean: list[float]
     pos_scale: float
@@ -26,6 +28,7 @@ class Stats:
     load_scale: float = 1.0
     param_log: list[bool] | None = None  # per parameter; None: all linear
     disp_scale: float = 1.0  # stats saved before it existed load as 1.0
+    point_spacing: float | None = None  # None in stats saved before it existed
 
     def pos(self, x: np.ndarray) -> np.ndarray:
         return ((x - np.asarray(self.pos_mean)) / self.pos_scale).astype(np.float32)
@@ -51,6 +54,24 @@ class Stats:
         return cls(**d)
 
 
+SPACING_CLOUDS = 256  # observed frames sampled for ``point_spacing`` (one per trajectory)
+
+
+def nearest_neighbour_spacing(clouds: list[np.ndarray]) -> float | None:
+    """Median over points of the distance to the nearest other point of the same cloud
+    (``clouds``: ``[P, D]`` arrays; repeated points, which pad a cloud with fewer hits than
+    its size, count once); None when no cloud has two distinct points."""
+    nn = []
+    for x in clouds:
+        x = np.unique(x, axis=0)
+        if len(x) < 2:
+            continue
+        d2 = ((x[:, None, :] - x[None, :, :]) ** 2).sum(-1)
+        np.fill_diagonal(d2, np.inf)
+        nn.append(np.sqrt(d2.min(1)))
+    return float(np.median(np.concatenate(nn))) if nn else None
+
+
 def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
     """Streaming statistics over every trajectory of ``store`` (a ``TaskStore``), read one
     trajectory at a time without caching (a split larger than memory streams through).
@@ -59,6 +80,10 @@ def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
     n, s, s2, load2, nload = 0, 0.0, 0.0, 0.0, 0
     disp2, ndisp = 0.0, 0
     params = []
+    clouds = []  # raw (unnormalised) observed frames for the point spacing
+    n_traj = sum(store.n_traj(i) for i in range(store.n_tasks))
+    every = max(1, n_traj // SPACING_CLOUDS)
+    seen = 0
     for i in range(store.n_tasks):
         params.append(store.params(i))
         for j in range(store.n_traj(i)):
@@ -74,6 +99,10 @@ def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
             if "node_load" in rec:
                 load2 += float((rec["node_load"].astype(np.float64) ** 2).sum())
                 nload += rec["node_load"].size
+            if seen % every == 0 and "pc_pos" in rec:
+                k = rec["pc_pos"].shape[0]
+                clouds.append(rec["pc_pos"][(seen // every) % k].astype(np.float64))
+            seen += 1
     mean = s / n
     var = s2 / n - mean**2
     p = np.stack(params)
@@ -86,6 +115,7 @@ def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
     load_scale = float(np.sqrt(load2 / nload)) if nload and load2 > 0 else 1.0
     pos_scale = float(np.sqrt(var.mean()))
     disp_scale = float(np.sqrt(disp2 / ndisp)) / pos_scale if ndisp and disp2 > 0 else 1.0
+    spacing = nearest_neighbour_spacing(clouds)
     return Stats(
         pos_mean=mean.tolist(),
         pos_scale=pos_scale,
@@ -94,4 +124,5 @@ def compute_stats(store, log_params: tuple[str, ...] | list[str] = ()) -> Stats:
         load_scale=load_scale,
         param_log=[n in log_params for n in names] if log_params else None,
         disp_scale=disp_scale,
+        point_spacing=None if spacing is None else spacing / pos_scale,
     )

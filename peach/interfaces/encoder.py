@@ -17,6 +17,9 @@ class EncoderOutput:
     latents: Tensor | None  # [B, C, d] one latent per context trajectory; None for no context
     tokens: Tensor | None = None  # [B, C, M, d_tok] patch tokens (point encoders, SDF aux)
     token_pos: Tensor | None = None  # [B, C, M, D + 1] space-time centres of the tokens
+    # [K'] indices of the observed frames the tokens were built from (None: all K frames), so
+    # that a loss on the tokens (the SDF aux) can ask about the frames they saw
+    frames: Tensor | None = None
 
 
 class ContextEncoder(nn.Module, ABC):

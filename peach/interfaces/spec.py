@@ -16,3 +16,5 @@ class ModelSpec:
     n_node_types: int = 4
     has_load: bool = False  # whether targets carry node_load
     disp_scale: float = 1.0  # RMS displacement from x0 of predicted nodes (Stats.disp_scale)
+    # median nearest-neighbour distance in an observed cloud of n_points (Stats.point_spacing)
+    point_spacing: float | None = None

@@ -82,6 +82,7 @@ def model_spec(cfg: DictConfig, store: TaskStore, stats: Stats) -> ModelSpec:
         latent_dim=int(cfg.sizes.latent_dim),
         has_load="node_load" in rec,
         disp_scale=float(stats.disp_scale),
+        point_spacing=stats.point_spacing,
     )
 
 

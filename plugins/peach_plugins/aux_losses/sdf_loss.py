@@ -12,6 +12,11 @@ For every SDF query ``q`` of an observed frame (``ContextBatch.sdf_query`` at th
    maps to 0.76, beyond ~0.3 it saturates, so the target is a truncated SDF that tends to an
    occupancy as alpha grows); smooth-L1 loss with ``smooth_l1_beta``.
 
+``query_frames="encoder"`` (default) keeps the queries of the frames the encoder built its
+tokens from (``EncoderOutput.frames``; with ``frame_stride`` 4 three frames in four have no
+tokens, and their queries would be answered from tokens of other times); ``"all"`` uses every
+observed frame's queries.
+
 Padded contexts are left out.  In training, at most ``max_queries`` random queries per context
 (of its K * Q) are used; in eval mode all of them (or ``eval_max_queries``, drawn the same way).
 ``tau`` must be the encoder's (the trainer passes it), ``token_dim`` its token width.
@@ -34,6 +39,8 @@ from peach_plugins.encoders.peach_encoder.patches import batched_gather, knn
 from peach_plugins.nn.fourier import FourierFeatures
 from peach_plugins.nn.mlp import mlp
 
+QUERY_FRAMES = ("encoder", "all")
+
 
 class SdfLoss(AuxLoss):
     requires = "tokens"
@@ -55,8 +62,14 @@ class SdfLoss(AuxLoss):
         lambda_max: float = 4.0,
         smooth_l1_beta: float = 0.1,
         activation: str = "gelu",
+        query_frames: str = "encoder",
     ) -> None:
         super().__init__(spec, latent_dim, scale)
+        if query_frames not in QUERY_FRAMES:
+            raise ConfigError(
+                f"aux.losses.sdf.query_frames must be one of {QUERY_FRAMES}, got {query_frames!r}"
+            )
+        self.query_frames = query_frames
         self.tau = float(tau)
         self.token_dim = int(token_dim)
         self.n_neighbours = int(n_neighbours)
@@ -72,14 +85,19 @@ class SdfLoss(AuxLoss):
         self.decode = mlp(hidden, 1, hidden, activation)
         self._last: dict[str, Tensor] = {}
 
-    def _queries(self, batch: TaskBatch, rows: Tensor) -> tuple[Tensor, Tensor]:
-        """Space-time queries ``[G, K*Q, D+1]`` and targets ``[G, K*Q]`` of the real contexts."""
+    def _queries(
+        self, batch: TaskBatch, rows: Tensor, frames: Tensor | None = None
+    ) -> tuple[Tensor, Tensor]:
+        """Space-time queries ``[G, K'*Q, D+1]`` and targets ``[G, K'*Q]`` of the real
+        contexts, on the observed frames ``frames [K']`` (None: all K)."""
         ctx = batch.context
         if ctx.sdf_query is None or ctx.sdf_value is None:
             raise DataError("the sdf aux loss needs sdf_query and sdf_value in the context batch")
-        q, v = ctx.sdf_query, ctx.sdf_value  # [B, C, K, Q, D], [B, C, K, Q]
+        q, v, time = ctx.sdf_query, ctx.sdf_value, ctx.pc_time  # [B, C, K, Q, D], [B, C, K, Q]
+        if frames is not None:
+            q, v, time = q[:, :, frames], v[:, :, frames], time[:, :, frames]
         b, c, k, nq, d = q.shape
-        t = (ctx.pc_time.to(q.dtype) * self.tau)[..., None, None].expand(b, c, k, nq, 1)
+        t = (time.to(q.dtype) * self.tau)[..., None, None].expand(b, c, k, nq, 1)
         qst = torch.cat([q, t], dim=-1).reshape(b * c, k * nq, d + 1).index_select(0, rows)
         target = torch.tanh(self.alpha * v.to(q.dtype)).reshape(b * c, k * nq)
         return qst, target.index_select(0, rows)
@@ -110,7 +128,8 @@ class SdfLoss(AuxLoss):
             return enc.tokens.sum() * 0.0
         tokens = enc.tokens.reshape(b * c, m, dt).index_select(0, rows)
         token_pos = enc.token_pos.detach().reshape(b * c, m, -1).index_select(0, rows)
-        queries, target = self._queries(batch, rows)
+        frames = enc.frames if self.query_frames == "encoder" else None
+        queries, target = self._queries(batch, rows, frames)
         limit = self.max_queries if self.training else self.eval_max_queries
         if limit is not None and 0 < limit < queries.shape[1]:
             sel = torch.rand(queries.shape[:2], device=queries.device).argsort(dim=1)[:, :limit]

@@ -196,6 +196,8 @@ class PeachEncoder(ContextEncoder):
         b, c = batch.context.mask.shape
         points, types, frame_time, rows = self.space_time_points(batch)
         g, n, st = points.shape
+        k = batch.context.pc_pos.shape[2]
+        frames = torch.arange(0, k, self.frame_stride, device=points.device)
         if g == 0:  # no real context at all: nothing to encode
             m = self.n_tokens(n)
             z = points.new_zeros
@@ -203,6 +205,7 @@ class PeachEncoder(ContextEncoder):
                 latents=z(b, c, self.latent_dim),
                 tokens=z(b, c, m, self.token_dim),
                 token_pos=z(b, c, m, st),
+                frames=frames,
             )
         latents, tokens, centres = self.encode_points(points, types, frame_time)
         m = tokens.shape[1]
@@ -210,4 +213,5 @@ class PeachEncoder(ContextEncoder):
             latents=scatter_rows(latents, rows, b * c).reshape(b, c, self.latent_dim),
             tokens=scatter_rows(tokens, rows, b * c).reshape(b, c, m, self.token_dim),
             token_pos=scatter_rows(centres, rows, b * c).reshape(b, c, m, st),
+            frames=frames,
         )

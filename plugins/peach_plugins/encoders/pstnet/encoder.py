@@ -26,6 +26,12 @@ Choices beyond the table, all documented where they are made:
   which is what the PointNet++ kernels used by the official implementation do;
 * frame times (``ContextBatch.pc_time``) are not used: PSTNet sees the frame order only.
 
+``radius="auto"`` scales r to the clouds the encoder sees: ``radius_per_spacing`` times the
+median nearest-neighbour distance of the training clouds (``ModelSpec.point_spacing``, at the
+stored ``n_points``), rescaled to ``points_per_frame`` points as a curve (2D scenes: spacing
+~ 1/P) or a surface (3D: ~ 1/sqrt(P)).  A fixed r = 0.1 fits the paper's 512-point clouds but
+falls below the point spacing of a CPU-size cloud, where most balls would hold one point.
+
 Optional CPU-size subsampling, as in the PEACH encoder: every ``frame_stride``-th observed
 frame and an FPS subset of ``points_per_frame`` points per frame.  The sequence must keep at
 least 4 frames for the default layers.
@@ -67,7 +73,7 @@ class PstnetEncoder(ContextEncoder):
     def __init__(
         self,
         spec: ModelSpec,
-        radius: float = 0.1,
+        radius: float | str = 0.1,
         n_samples: int = 16,
         frame_stride: int = 1,
         points_per_frame: int | None = None,
@@ -77,16 +83,19 @@ class PstnetEncoder(ContextEncoder):
         fps_start: str = "first",
         empty_neighbourhood: str = "index0",
         fps_backend: str = "auto",
+        radius_per_spacing: float = 2.0,
     ) -> None:
         super().__init__(spec)
         if self.latent_dim <= 0:
             raise ConfigError("the pstnet encoder needs spec.latent_dim > 0")
-        if radius <= 0:
-            raise ConfigError(f"radius must be > 0, got {radius}")
-        if n_samples < 1 or frame_stride < 1 or n_point_types < 1:
-            raise ConfigError("n_samples, frame_stride and n_point_types must be >= 1")
         if points_per_frame is not None and points_per_frame < 1:
             raise ConfigError(f"points_per_frame must be >= 1 or None, got {points_per_frame}")
+        if radius == "auto":
+            radius = radius_per_spacing * self.encoder_spacing(spec, points_per_frame)
+        if isinstance(radius, str) or radius <= 0:
+            raise ConfigError(f"radius must be > 0 or 'auto', got {radius!r}")
+        if n_samples < 1 or frame_stride < 1 or n_point_types < 1:
+            raise ConfigError("n_samples, frame_stride and n_point_types must be >= 1")
         if len(mid_widths) != len(LAYOUT) or len(out_widths) != len(LAYOUT):
             raise ConfigError(f"mid_widths and out_widths need {len(LAYOUT)} entries each")
         if fps_start not in FPS_STARTS:
@@ -130,6 +139,18 @@ class PstnetEncoder(ContextEncoder):
                 f"{spec.n_observed} observed frames with frame_stride {frame_stride} leave "
                 f"{self.n_frames_in(spec.n_observed)} frames, too few for the PSTNet layers"
             )
+
+    @staticmethod
+    def encoder_spacing(spec: ModelSpec, points_per_frame: int | None) -> float:
+        """Median nearest-neighbour distance at the encoder's cloud size (normalised units)."""
+        if spec.point_spacing is None or spec.point_spacing <= 0:
+            raise ConfigError(
+                "encoder.hparams.radius=auto needs the training clouds' point spacing "
+                f"(ModelSpec.point_spacing), got {spec.point_spacing}; give radius a number"
+            )
+        p = spec.n_points if points_per_frame is None else min(points_per_frame, spec.n_points)
+        manifold = max(1, spec.dim - 1)  # observed surfaces: curves in 2D, sheets in 3D
+        return float(spec.point_spacing * (spec.n_points / p) ** (1.0 / manifold))
 
     def n_frames_in(self, n_observed: int) -> int:
         """Frames entering the first layer: every ``frame_stride``-th of ``n_observed``."""
