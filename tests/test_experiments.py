@@ -105,3 +105,13 @@ def test_sizes_are_the_preset_table_with_the_scene_entries_on_top(scene, preset)
     with initialize_config_dir(str(conf_dir()), version_base="1.3"):
         cfg = compose("train", overrides=[f"scene={scene}", f"preset={preset}"])
     assert OmegaConf.to_container(cfg.sizes, resolve=True) == {**base, **(own.get(preset) or {})}
+
+
+@pytest.mark.parametrize("scene", ["deforming_block", "sheet_deformation"])
+def test_schedule_comes_from_the_size_table(scene):
+    """The learning rate and the weight average are part of a scene's size (its recipe)."""
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=[f"scene={scene}", "preset=small"])
+        override = compose("train", overrides=[f"scene={scene}", "preset=small", "trainer.lr=5e-4"])
+    assert cfg.trainer.lr == cfg.sizes.lr and cfg.trainer.ema_decay == cfg.sizes.ema_decay
+    assert override.trainer.lr == 5e-4  # the command line still wins

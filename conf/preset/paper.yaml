@@ -1,7 +1,6 @@
 # The paper's sizes and optimiser (its appendix: AdamW, lr 5e-5, weight decay 1e-4); needs a GPU.
 name: paper
 data: paper
-lr: 5.0e-5
 weight_decay: 1.0e-4
 
 # Model sizes and schedule at this preset; a scene file overrides only what differs
@@ -18,6 +17,8 @@ sizes:
   simulator_blocks: 15
   batch_size: 1
   max_steps: 500000
+  lr: 5.0e-5  # the paper's (AdamW)
+  ema_decay: null  # weights' moving average for val/test (e.g. 0.998); null: off
   val_every: 5000
   max_val_targets: null
   max_test_targets: null

@@ -1,7 +1,6 @@
 # The CPU benchmark scale (this machine: 2 cores, no GPU).
 name: small
 data: small
-lr: 1.0e-3      # higher than the paper's: a CPU run sees ~100x fewer steps
 weight_decay: 1.0e-4
 
 # Model sizes and schedule at this preset; a scene file overrides only what differs
@@ -18,6 +17,8 @@ sizes:
   simulator_blocks: 8
   batch_size: 2
   max_steps: 2000
+  lr: 1.0e-3  # higher than the paper's: a CPU run sees ~100x fewer steps
+  ema_decay: null  # weights' moving average for val/test (e.g. 0.998); null: off
   val_every: 200
   max_val_targets: 2
   max_test_targets: null

@@ -1,7 +1,6 @@
 # Seconds-long runs for tests.
 name: tiny
 data: tiny      # which generated dataset preset to read
-lr: 1.0e-3
 weight_decay: 1.0e-4
 
 # Model sizes and schedule at this preset; a scene file overrides only what differs
@@ -18,6 +17,8 @@ sizes:
   simulator_blocks: 1
   batch_size: 2
   max_steps: 4
+  lr: 1.0e-3  # tests
+  ema_decay: null  # weights' moving average for val/test (e.g. 0.998); null: off
   val_every: 2
   max_val_targets: 1
   max_test_targets: 1

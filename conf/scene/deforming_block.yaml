@@ -8,7 +8,8 @@ collider_radius: 1.0  # collider-object graph edges: within this many median edg
 # Sizes that differ from the preset's table (conf/preset/<preset>.yaml): the small size is
 # the sizing rule's choice (docs/results/cpu_experiments.md, "Sizing"), with the encoder on
 # 7 frames of 64 points and the simulator on 8-frame time patches, so that 10,000 steps fit
-# in ~33 minutes of PEACH training (docs/results/deforming_block_demo.md).
+# in ~33 minutes of PEACH training (docs/results/deforming_block_demo.md); the
+# benchmark's runs of this size are in docs/results/benchmark.md.
 sizes:
   small:
     frame_stride: 4
@@ -16,3 +17,5 @@ sizes:
     simulator_time_patch: 8
     max_steps: 10000
     val_every: 500
+    lr: 2.0e-3         # the best of 1e-3, 2e-3 and 3e-3 in 1,000-step runs
+    ema_decay: 0.998   # validate and test the weights' average over ~500 steps: ~7 % lower MSE

@@ -2,11 +2,11 @@ max_steps: ${sizes.max_steps}
 batch_size: ${sizes.batch_size}
 val_every: ${sizes.val_every}      # optimiser steps between validations
 checkpoint_every: ${.val_every}    # steps between writes of checkpoints/last.ckpt (and the last step)
-lr: ${preset.lr}
+lr: ${sizes.lr}
 weight_decay: ${preset.weight_decay}
 lr_schedule: cosine                # cosine | constant
 grad_clip: 0.5                     # MaNGO's clipping
-ema_decay: null                    # weights' moving average for val/test (e.g. 0.999); null: off
+ema_decay: ${sizes.ema_decay}      # weights' moving average for val/test; null: off
 context_min: 1                     # C ~ U{context_min..context_max} per training batch
 context_max: ${sizes.context_max}
 targets_per_task: 1                # training targets per task, sharing one context encoding
