@@ -15,7 +15,7 @@ import pytest
 
 from peach.cli.report import main as cli_main
 from peach.report import build_report, pareto_front
-from peach.report.collect import collect, size_label
+from peach.report.collect import ReportInputError, collect, size_label
 from peach.report.groups import group_runs
 from peach.report.latents import load_latents, pca2
 from peach.report.qualitative import frame_indices, load_qualitative
@@ -669,3 +669,40 @@ def test_a_setting_older_configs_lack_compares_as_its_old_default(tmp_path):
     )
     (g,) = group_runs(collect([tmp_path]).runs)  # the old default written out: one group
     assert g.n == 2 and g.key.variant == ""
+
+
+def test_speed_chart_takes_times_from_matching_bench_files(tmp_path):
+    """The committed peach-bench files of the Deforming Block's small size match the demo's
+    runs (same parameter counts) and replace the times the runs took while training."""
+    demo = tmp_path / "demo_runs"
+    demo.mkdir()
+    for name in ("peach_seed0_metrics.json", "no_context_seed0_metrics.json"):
+        (demo / name).write_bytes((DEMO / name).read_bytes())
+    speed_dir = ROOT / "docs" / "results" / "speed"
+    bench = tmp_path / "bench"
+    bench.mkdir()
+    (bench / "peach.json").write_bytes(
+        (speed_dir / "deforming_block_small_peach.json").read_bytes()
+    )
+    other = json.loads((speed_dir / "deforming_block_small_no_context.json").read_text())
+    other["n_params"]["simulator"] += 1  # another model: must not match
+    (bench / "other.json").write_text(json.dumps(other))
+    (bench / "broken.json").write_text("{")
+    rep = build_report([demo], tmp_path / "out", bench=[bench])
+    (panel,) = rep.sections["speed_accuracy"].data["panels"]
+    by = {pt["group"].key.method: pt for pt in panel["points"]}
+    b = json.loads((bench / "peach.json").read_text())
+    assert by["peach"]["x"].mean == pytest.approx(
+        b["encode_ms"]["8"] + b["rollout_ms_per_trajectory"]["1"]
+    )
+    run = json.loads((DEMO / "no_context_seed0_metrics.json").read_text())["speed"]
+    assert by["no_context"]["bench"] is None
+    assert by["no_context"]["x"].mean == pytest.approx(run["encode_ms"]["8"] + run["rollout_ms"])
+    text = (tmp_path / "out" / "speed_accuracy.md").read_text()
+    assert "`peach.json`" in text and "peach-bench, 1 thread" in text
+    assert (
+        f"{b['fem_ms_per_trajectory']:.1f} ms per trajectory (from the `peach-bench` files)" in text
+    )
+    assert any("broken.json" in w for w in rep.warnings)
+    with pytest.raises(ReportInputError, match="no_such"):
+        build_report([demo], tmp_path / "out2", bench=[tmp_path / "no_such"])

@@ -1,4 +1,5 @@
-"""``peach-report RUN_DIR [RUN_DIR ...] --out FOLDER [--fem-seconds scene=SECONDS ...]``."""
+"""``peach-report RUN_DIR [RUN_DIR ...] --out FOLDER [--fem-seconds scene=SECONDS ...]
+[--bench FILE_OR_FOLDER ...]``."""
 
 from __future__ import annotations
 
@@ -40,6 +41,16 @@ def _parser() -> argparse.ArgumentParser:
         "speed_accuracy.png (repeatable)",
     )
     p.add_argument(
+        "--bench",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="FILE_OR_FOLDER",
+        help="peach-bench --json files (or folders of them): the speed chart takes a group's "
+        "inference time from the bench file of the same model (scene, method, parameter "
+        "counts) instead of the times the runs measured",
+    )
+    p.add_argument(
         "--ablation-method",
         default="peach",
         metavar="METHOD",
@@ -59,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
             args.out,
             fem_seconds=parse_fem_seconds(args.fem_seconds),
             ablation_method=args.ablation_method,
+            bench=args.bench,
         )
     except PeachError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)

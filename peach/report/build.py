@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import math
 import re
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from peach.report import plots, sizing, tables
+from peach.report.bench import BenchTiming, load_bench, match_bench
 from peach.report.collect import Collection, ReportInputError, collect
 from peach.report.groups import (
     Group,
+    Stat,
     ablation_set,
     group_runs,
     pareto_front,
@@ -117,8 +122,12 @@ def build_report(
     out,
     fem_seconds: dict[str, float] | None = None,
     ablation_method: str = "peach",
+    bench=None,
 ) -> Report:
     """Read the runs under ``paths`` and write the report into folder ``out``.
+
+    ``bench``: ``peach-bench --json`` files or folders; the speed chart takes a group's
+    inference time from the bench file of the same model where one exists (``bench.py``).
 
     Raises :class:`ReportInputError` for a path that does not exist or holds no metrics file,
     and when no metrics file could be used at all.
@@ -197,7 +206,19 @@ def build_report(
     sections[sec.name] = sec
 
     # 4. speed vs accuracy
-    sg = speed_groups(groups)
+    try:
+        timings = load_bench(bench or [], warnings)
+    except FileNotFoundError as exc:
+        raise ReportInputError(str(exc)) from exc
+
+    def bench_for(g) -> BenchTiming | None:
+        parts = {r.n_params_parts for r in g.runs if r.n_params_parts}
+        scenes_ = {r.base_scene for r in g.runs}
+        if len(parts) != 1 or len(scenes_) != 1:
+            return None
+        return match_bench(timings, scenes_.pop(), g.key.method, parts.pop())
+
+    sg = speed_groups(groups, timed=lambda g: g.inference_ms().n > 0 or bench_for(g) is not None)
     sizes = sorted({g.key.size for g in groups})
     s_panels = []
     for s in scenes:
@@ -206,15 +227,24 @@ def build_report(
         pts.sort(key=lambda g: (order.index(g.key.method), g.key.size))
         if not pts:
             continue
-        points = [{"group": g, "x": g.inference_ms(), "y": g.mse()} for g in pts]
+        points = []
+        for g in pts:
+            b = bench_for(g)
+            x = g.inference_ms() if b is None else Stat(b.inference_ms, math.nan, 1, ())
+            points.append({"group": g, "x": x, "y": g.mse(), "bench": b})
         front = pareto_front([(p["x"].mean, p["y"].mean) for p in points])
         fem = fem_seconds.get(s, fem_seconds.get(base_scene.get(s, s)))
+        bench_fem = [p["bench"].fem_ms for p in points if p["bench"] and p["bench"].fem_ms]
+        fem_source = None
+        if fem is None and bench_fem:
+            fem, fem_source = float(np.median(bench_fem)) / 1e3, "the `peach-bench` files"
         s_panels.append(
             {
                 "scene": s,
                 "points": points,
                 "front": front,
                 "fem_ms": None if fem is None else fem * 1e3,
+                "fem_source": fem_source,
             }
         )
     known = set(scenes) | set(base_scene.values())

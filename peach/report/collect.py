@@ -108,6 +108,8 @@ class Run:
     rollout_ms: float | None = None
     device: str | None = None
     n_params: int | None = None
+    # (encoder, simulator, aux) parameter counts: what matches a peach-bench timing
+    n_params_parts: tuple[int, int, int] | None = None
     base_scene: str = ""
     config_path: Path | None = None
     stability: Stability | None = None
@@ -422,6 +424,8 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
     aux = m.get("aux") or _get(cfg, "aux", "name") or "n/a"
     seed = m.get("seed", _get(cfg, "seed"))
     n_params = _number(_get(m, "n_params", "total"))
+    parts = [_get(m, "n_params", k) for k in ("encoder", "simulator", "aux")]
+    parts = tuple(parts) if all(isinstance(x, int) for x in parts) else None
     steps = _get(m, "train", "steps")
     return Run(
         metrics_path=Path(path),
@@ -438,6 +442,7 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
         rollout_ms=rollout_ms,
         device=speed.get("device") if isinstance(speed.get("device"), str) else None,
         n_params=int(n_params) if n_params is not None and math.isfinite(n_params) else None,
+        n_params_parts=parts,
         base_scene=scene,
         config_path=cfg_path,
         settings=_settings(cfg),

@@ -213,11 +213,14 @@ def primary_groups(groups) -> dict[tuple[str, str], Group]:
     return best
 
 
-def speed_groups(groups) -> dict[tuple[str, str, str], Group]:
-    """One group per (scene, method, model size) with timing data, chosen as the primary."""
+def speed_groups(groups, timed=None) -> dict[tuple[str, str, str], Group]:
+    """One group per (scene, method, model size) with timing data, chosen as the primary.
+
+    ``timed(group)`` says whether a group has a timing (default: its runs measured one)."""
+    timed = timed or (lambda g: g.inference_ms().n > 0)
     best: dict[tuple[str, str, str], Group] = {}
     for g in groups:
-        if g.inference_ms().n == 0 or g.max_context is None:
+        if not timed(g) or g.max_context is None:
             continue
         k = (g.key.scene, g.key.method, g.key.size)
         if k not in best or preference(g) < preference(best[k]):

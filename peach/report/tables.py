@@ -157,17 +157,20 @@ def speed_accuracy(panels: list[dict]) -> str:
     out = [
         "# Speed against accuracy\n",
         "![speed against accuracy](speed_accuracy.png)\n",
-        "Inference time per trajectory = `speed.encode_ms` at the largest measured context size "
-        "+ `speed.rollout_ms` (mean ± std over seeds, ms). One point per method and model size; "
-        "the Pareto front (no other point is both faster and more accurate) is marked. "
-        + STAT_NOTE
-        + "\n",
+        "Inference time per trajectory = encoding the largest measured context size + one "
+        "rollout (ms). Where a `peach-bench` file of the same model was given (`--bench`; same "
+        "scene, method and parameter counts), the time is that quiet benchmark's (device "
+        "column: `peach-bench`); otherwise it is the runs' own `speed.encode_ms` + "
+        "`speed.rollout_ms` (mean ± std over seeds), measured after training, possibly while "
+        "other runs shared the cores. One point per method and model size; the Pareto front "
+        "(no other point is both faster and more accurate) is marked. " + STAT_NOTE + "\n",
     ]
     for p in panels:
         out.append(f"## {scene_label(p['scene'])}\n")
         fem = p.get("fem_ms")
         if fem:
-            out.append(f"FEM generator: {fmt_ms(fem)} ms per trajectory (from `--fem-seconds`).\n")
+            src = p.get("fem_source") or "`--fem-seconds`"
+            out.append(f"FEM generator: {fmt_ms(fem)} ms per trajectory (from {src}).\n")
         front = set(p["front"])
         rows = []
         for i, pt in enumerate(p["points"]):
@@ -183,7 +186,7 @@ def speed_accuracy(panels: list[dict]) -> str:
                 + (f" ± {fmt_ms(x.std)}" if x.n > 1 and math.isfinite(x.std) else ""),
                 _stat(y),
                 "yes" if i in front else "",
-                ", ".join(g.devices()) or "—",
+                pt["bench"].label if pt.get("bench") else (", ".join(g.devices()) or "—"),
             ]
             if fem:
                 row.append(f"{fem / x.mean:.3g}×" if x.mean > 0 else "—")
@@ -202,7 +205,10 @@ def speed_accuracy(panels: list[dict]) -> str:
         if fem:
             header.append("speed-up vs FEM")
         out.append(md_table(header, rows))
-        devices = {d for pt in p["points"] for d in pt["group"].devices()}
+        used = sorted({pt["bench"].path.name for pt in p["points"] if pt.get("bench")})
+        if used:
+            out.append("Bench files: " + ", ".join(f"`{u}`" for u in used) + ".\n")
+        devices = {d for pt in p["points"] if not pt.get("bench") for d in pt["group"].devices()}
         if len(devices) > 1:
             out.append(
                 f"**Timings come from different devices ({', '.join(sorted(devices))}); "

@@ -1,0 +1,117 @@
+"""Inference timings from ``peach-bench --json`` files, for the speed-against-accuracy chart.
+
+Timings taken while training runs share the cores are mostly noise; a quiet ``peach-bench``
+run of the same model is not. A bench file serves a group of runs when it names the same
+scene and method and its model has the same parameter counts (encoder, simulator, aux): the
+counts follow from every size setting, so equal counts mean the same architecture.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+
+@dataclass(frozen=True)
+class BenchTiming:
+    path: Path
+    scene: str
+    method: str
+    n_params: tuple[int, int, int]  # encoder, simulator, aux
+    encode_ms: dict[int, float]  # context size -> ms
+    rollout_ms: float  # one trajectory, batch 1
+    threads: int
+    fem_ms: float | None
+    date: str
+
+    @property
+    def inference_ms(self) -> float:
+        """Encoding the largest timed context plus one rollout (the runs' definition)."""
+        return (
+            self.encode_ms[max(self.encode_ms)] + self.rollout_ms
+            if self.encode_ms
+            else (self.rollout_ms)
+        )
+
+    @property
+    def label(self) -> str:
+        return f"peach-bench, {self.threads} thread{'s' if self.threads != 1 else ''}"
+
+
+def _files(paths) -> list[Path]:
+    out = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            out += sorted(p.rglob("*.json"))
+        elif p.exists():
+            out.append(p)
+        else:
+            raise FileNotFoundError(f"--bench {p}: no such file or folder")
+    return out
+
+
+def _ms(x) -> float | None:
+    return float(x) if isinstance(x, int | float) and math.isfinite(x) and x >= 0 else None
+
+
+def read_bench(path: Path) -> BenchTiming:
+    """One ``peach-bench --json`` file; ValueError naming the file and field when malformed."""
+    try:
+        d = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ValueError(f"{path}: not a readable JSON file ({exc})") from exc
+    if not isinstance(d, dict):
+        raise ValueError(f"{path}: expected a JSON object from peach-bench --json")
+    for key in ("scene", "method"):
+        if not isinstance(d.get(key), str):
+            raise ValueError(f"{path}: field {key!r} must be a string")
+    counts = d.get("n_params")
+    if not isinstance(counts, dict) or not all(
+        isinstance(counts.get(k), int) for k in ("encoder", "simulator", "aux")
+    ):
+        raise ValueError(f"{path}: field 'n_params' must hold integer encoder/simulator/aux")
+    rollout = _ms((d.get("rollout_ms_per_trajectory") or {}).get("1"))
+    if rollout is None:
+        raise ValueError(f"{path}: field 'rollout_ms_per_trajectory' needs a batch-1 time ('1')")
+    encode = {}
+    for c, ms in (d.get("encode_ms") or {}).items():
+        if not str(c).isdigit() or _ms(ms) is None:
+            raise ValueError(f"{path}: field 'encode_ms' must map context sizes to ms")
+        encode[int(c)] = float(ms)
+    return BenchTiming(
+        path=path,
+        scene=d["scene"],
+        method=d["method"],
+        n_params=(counts["encoder"], counts["simulator"], counts["aux"]),
+        encode_ms=encode,
+        rollout_ms=rollout,
+        threads=int(d.get("threads", 1)),
+        fem_ms=_ms(d.get("fem_ms_per_trajectory")),
+        date=str(d.get("date", "")),
+    )
+
+
+def load_bench(paths, warnings: list[str]) -> list[BenchTiming]:
+    """Every bench file under ``paths``; malformed files are left out with a warning."""
+    out = []
+    for f in _files(paths):
+        try:
+            out.append(read_bench(f))
+        except ValueError as exc:
+            warnings.append(f"bench file left out: {exc}")
+    return out
+
+
+def match_bench(
+    timings: list[BenchTiming], scene: str, method: str, n_params
+) -> BenchTiming | None:
+    """The timing of ``method`` on ``scene`` whose parameter counts equal ``n_params``
+    (encoder, simulator, aux); the latest file when several match."""
+    hits = [
+        t
+        for t in timings
+        if t.scene == scene and t.method == method and t.n_params == tuple(n_params)
+    ]
+    return max(hits, key=lambda t: (t.date, str(t.path))) if hits else None
