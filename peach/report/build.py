@@ -117,6 +117,30 @@ def _shown(p: Path) -> str:
         return str(p)
 
 
+@dataclass
+class _Inputs:
+    """What every section reads: the grouped runs and the main-results rows per scene."""
+
+    out: Path
+    groups: list[Group]
+    primary: dict
+    scenes: list[str]
+    rows: dict[str, list[Group]]
+    base_scene: dict[str, str]
+    warnings: list[str]
+
+
+def _written(name: str, inp: _Inputs, data: dict, plot, table: str) -> Section:
+    """A written section: ``plot(png)`` draws the figure (returns its colours), ``table`` is
+    the Markdown page."""
+    sec = Section(name, True, data=data)
+    md, png = inp.out / f"{name}.md", inp.out / f"{name}.png"
+    sec.colors = plot(png) or {}
+    md.write_text(table)
+    sec.files = [md, png]
+    return sec
+
+
 def build_report(
     paths,
     out,
@@ -136,11 +160,34 @@ def build_report(
     if not coll.runs:
         reasons = "; ".join(f"{_shown(s.path)}: {s.reason}" for s in coll.skipped)
         raise ReportInputError(f"no usable run among {len(coll.skipped)} metrics files ({reasons})")
+    try:
+        timings = load_bench(bench or [], coll.warnings)
+    except FileNotFoundError as exc:
+        raise ReportInputError(str(exc)) from exc
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    fem_seconds = dict(fem_seconds or {})
-    warnings = list(coll.warnings)
+    inp = _inputs(out, coll)
+    sections = {
+        sec.name: sec
+        for sec in (
+            _main_results(inp),
+            _context_size(inp),
+            _ablations(inp, ablation_method),
+            _speed_accuracy(inp, dict(fem_seconds or {}), timings),
+            _stability(inp),
+            _latent_space(inp),
+            _qualitative_section(out, inp.scenes, inp.rows, inp.groups, inp.warnings),
+            _sizing(inp, ablation_method),
+        )
+    }
+    _remove_stale(out, sections, inp.warnings)
+    (out / "index.md").write_text(_index(coll, inp.groups, sections, inp.warnings))
+    files = [p for sec in sections.values() for p in sec.files] + [out / "index.md"]
+    return Report(out, coll, inp.groups, sections, files, inp.warnings)
 
+
+def _inputs(out: Path, coll: Collection) -> _Inputs:
+    warnings = list(coll.warnings)
     groups = group_runs(coll.runs)
     for g in groups:
         dup = [s for s, k in Counter(g.seeds).items() if k > 1 and s is not None]
@@ -151,37 +198,43 @@ def build_report(
             )
     primary = primary_groups(groups)
     scenes = sorted({g.key.scene for g in groups})
-    base_scene = {r.scene: r.base_scene for r in coll.runs}
     rows = {
         s: [primary[(s, m)] for m in sort_methods(m for (sc, m) in primary if sc == s)]
         for s in scenes
     }
+    base_scene = {r.scene: r.base_scene for r in coll.runs}
+    return _Inputs(out, groups, primary, scenes, rows, base_scene, warnings)
 
-    sections = {}
-    # 1. main results
-    sec = Section("main_results", True, data={"scenes": scenes, "rows": rows})
-    sec.colors = plots.main_results(out / "main_results.png", scenes, rows)
-    (out / "main_results.md").write_text(tables.main_results(scenes, rows, groups))
-    sec.files = [out / "main_results.md", out / "main_results.png"]
-    sections[sec.name] = sec
 
-    # 2. context size
-    c_scenes = [s for s in scenes if any(len(g.contexts) >= 2 for g in rows[s])]
-    if c_scenes:
-        sec = Section("context_size", True, data={"scenes": c_scenes})
-        sec.colors = plots.context_size(out / "context_size.png", c_scenes, rows)
-        (out / "context_size.md").write_text(tables.context_size(c_scenes, rows))
-        sec.files = [out / "context_size.md", out / "context_size.png"]
-    else:
-        sec = Section("context_size", False, "every run was tested at a single context size")
-    sections[sec.name] = sec
+def _main_results(inp: _Inputs) -> Section:
+    return _written(
+        "main_results",
+        inp,
+        {"scenes": inp.scenes, "rows": inp.rows},
+        lambda png: plots.main_results(png, inp.scenes, inp.rows),
+        tables.main_results(inp.scenes, inp.rows, inp.groups),
+    )
 
-    # 3. ablations
+
+def _context_size(inp: _Inputs) -> Section:
+    scenes = [s for s in inp.scenes if any(len(g.contexts) >= 2 for g in inp.rows[s])]
+    if not scenes:
+        return Section("context_size", False, "every run was tested at a single context size")
+    return _written(
+        "context_size",
+        inp,
+        {"scenes": scenes},
+        lambda png: plots.context_size(png, scenes, inp.rows),
+        tables.context_size(scenes, inp.rows),
+    )
+
+
+def _ablations(inp: _Inputs, method: str) -> Section:
     panels = []
-    for s in scenes:
-        mine = [g for g in groups if g.key.scene == s and g.key.method == ablation_method]
-        home = primary.get((s, ablation_method))
-        refs = [primary[(s, m)] for m in ("oracle", "no_context") if (s, m) in primary]
+    for s in inp.scenes:
+        mine = [g for g in inp.groups if g.key.scene == s and g.key.method == method]
+        home = inp.primary.get((s, method))
+        refs = [inp.primary[(s, m)] for m in ("oracle", "no_context") if (s, m) in inp.primary]
         aux_set = ablation_set(mine, home, "aux")
         if aux_set:
             order = sort_aux(g.key.aux for g in aux_set)
@@ -191,93 +244,99 @@ def build_report(
         if aug_set:
             aug_set.sort(key=lambda g: g.key.augment)  # off, on
             panels.append({"scene": s, "vary": "augment", "groups": aug_set, "refs": refs})
-    if panels:
-        sec = Section("ablations", True, data={"panels": panels})
-        sec.colors = plots.ablations(out / "ablations.png", panels)
-        (out / "ablations.md").write_text(tables.ablations(panels))
-        sec.files = [out / "ablations.md", out / "ablations.png"]
-    else:
-        sec = Section(
+    if not panels:
+        return Section(
             "ablations",
             False,
-            f"no scene has {ablation_method!r} runs that differ only in the aux setting "
+            f"no scene has {method!r} runs that differ only in the aux setting "
             "(none/sdf/param/both) or only in augmentation on/off",
         )
-    sections[sec.name] = sec
+    return _written(
+        "ablations",
+        inp,
+        {"panels": panels},
+        lambda png: plots.ablations(png, panels),
+        tables.ablations(panels),
+    )
 
-    # 4. speed vs accuracy
-    try:
-        timings = load_bench(bench or [], warnings)
-    except FileNotFoundError as exc:
-        raise ReportInputError(str(exc)) from exc
 
+def _speed_accuracy(
+    inp: _Inputs, fem_seconds: dict[str, float], timings: list[BenchTiming]
+) -> Section:
     def bench_for(g) -> BenchTiming | None:
         parts = {r.n_params_parts for r in g.runs if r.n_params_parts}
-        scenes_ = {r.base_scene for r in g.runs}
-        if len(parts) != 1 or len(scenes_) != 1:
+        scenes = {r.base_scene for r in g.runs}
+        if len(parts) != 1 or len(scenes) != 1:
             return None
-        return match_bench(timings, scenes_.pop(), g.key.method, parts.pop())
+        return match_bench(timings, scenes.pop(), g.key.method, parts.pop())
 
-    sg = speed_groups(groups, timed=lambda g: g.inference_ms().n > 0 or bench_for(g) is not None)
-    sizes = sorted({g.key.size for g in groups})
-    s_panels = []
-    for s in scenes:
+    sg = speed_groups(
+        inp.groups, timed=lambda g: g.inference_ms().n > 0 or bench_for(g) is not None
+    )
+    panels = []
+    for s in inp.scenes:
         pts = [g for (sc, _, _), g in sg.items() if sc == s]
-        order = sort_methods(g.key.method for g in pts)
-        pts.sort(key=lambda g: (order.index(g.key.method), g.key.size))
         if not pts:
             continue
+        order = sort_methods(g.key.method for g in pts)
+        pts.sort(key=lambda g: (order.index(g.key.method), g.key.size))
         points = []
         for g in pts:
             b = bench_for(g)
             x = g.inference_ms() if b is None else Stat(b.inference_ms, math.nan, 1, ())
             points.append({"group": g, "x": x, "y": g.mse(), "bench": b})
-        front = pareto_front([(p["x"].mean, p["y"].mean) for p in points])
-        fem = fem_seconds.get(s, fem_seconds.get(base_scene.get(s, s)))
+        fem = fem_seconds.get(s, fem_seconds.get(inp.base_scene.get(s, s)))
         bench_fem = [p["bench"].fem_ms for p in points if p["bench"] and p["bench"].fem_ms]
         fem_source = None
         if fem is None and bench_fem:
             fem, fem_source = float(np.median(bench_fem)) / 1e3, "the `peach-bench` files"
-        s_panels.append(
+        panels.append(
             {
                 "scene": s,
                 "points": points,
-                "front": front,
+                "front": pareto_front([(p["x"].mean, p["y"].mean) for p in points]),
                 "fem_ms": None if fem is None else fem * 1e3,
                 "fem_source": fem_source,
             }
         )
-    known = set(scenes) | set(base_scene.values())
+    known = set(inp.scenes) | set(inp.base_scene.values())
     for s in sorted(set(fem_seconds) - known):
-        warnings.append(f"--fem-seconds names scene {s!r}, which no run has")
-    if s_panels:
-        sec = Section("speed_accuracy", True, data={"panels": s_panels})
-        sec.colors = plots.speed_accuracy(out / "speed_accuracy.png", s_panels, sizes)
-        (out / "speed_accuracy.md").write_text(tables.speed_accuracy(s_panels))
-        sec.files = [out / "speed_accuracy.md", out / "speed_accuracy.png"]
-    else:
-        sec = Section("speed_accuracy", False, "no run has speed.encode_ms and speed.rollout_ms")
-    sections[sec.name] = sec
+        inp.warnings.append(f"--fem-seconds names scene {s!r}, which no run has")
+    if not panels:
+        return Section("speed_accuracy", False, "no run has speed.encode_ms and speed.rollout_ms")
+    sizes = sorted({g.key.size for g in inp.groups})
+    return _written(
+        "speed_accuracy",
+        inp,
+        {"panels": panels},
+        lambda png: plots.speed_accuracy(png, panels, sizes),
+        tables.speed_accuracy(panels),
+    )
 
-    # 5. stability
-    st_rows = {
-        s: [g for g in rows[s] if g.per_step() is not None or g.stability_runs()] for s in scenes
+
+def _stability(inp: _Inputs) -> Section:
+    rows = {
+        s: [g for g in inp.rows[s] if g.per_step() is not None or g.stability_runs()]
+        for s in inp.scenes
     }
-    st_scenes = [s for s in scenes if st_rows[s]]
-    if st_scenes:
-        sec = Section("stability", True, data={"scenes": st_scenes, "rows": st_rows})
-        sec.colors = plots.stability(out / "stability.png", st_scenes, st_rows)
-        (out / "stability.md").write_text(tables.stability(st_scenes, st_rows))
-        sec.files = [out / "stability.md", out / "stability.png"]
-    else:
-        sec = Section("stability", False, "no run has test.rollout_mse_per_step or stability")
-    sections[sec.name] = sec
+    scenes = [s for s in inp.scenes if rows[s]]
+    if not scenes:
+        return Section("stability", False, "no run has test.rollout_mse_per_step or stability")
+    return _written(
+        "stability",
+        inp,
+        {"scenes": scenes, "rows": rows},
+        lambda png: plots.stability(png, scenes, rows),
+        tables.stability(scenes, rows),
+    )
 
-    # 6. latent space: the first seed with a latents file per (scene, method)
+
+def _latent_space(inp: _Inputs) -> Section:
+    """The first seed with a latents file per (scene, method)."""
     entries, not_used = [], []
-    for s in scenes:
-        for home in rows[s]:
-            others = [g for g in groups if g.key.scene == s and g.key.method == home.key.method]
+    for s in inp.scenes:
+        for home in inp.rows[s]:
+            others = [g for g in inp.groups if g.key.scene == s and g.key.method == home.key.method]
             g = next((g for g in [home, *others] if g.latents_run() is not None), None)
             if g is None:
                 continue
@@ -286,7 +345,7 @@ def build_report(
             if isinstance(lat, str):
                 msg = f"`{_shown(run.latents_path)}` ({s}/{g.key.method}): {lat}"
                 not_used.append(msg)
-                warnings.append(f"latents file {msg}; left out of latent_space")
+                inp.warnings.append(f"latents file {msg}; left out of latent_space")
                 continue
             entries.append(
                 {
@@ -299,37 +358,38 @@ def build_report(
                 }
             )
     if entries:
-        sec = Section("latent_space", True, data={"entries": entries})
-        sec.colors = plots.latent_space(out / "latent_space.png", entries)
-        (out / "latent_space.md").write_text(tables.latent_space(entries, not_used))
-        sec.files = [out / "latent_space.md", out / "latent_space.png"]
-    elif not_used:
-        sec = Section("latent_space", False, "no latents.npz could be used (see Notes)")
-    else:
-        sec = Section(
+        return _written(
             "latent_space",
-            False,
-            "no run has a latents.npz (only runs of methods with a latent write one)",
+            inp,
+            {"entries": entries},
+            lambda png: plots.latent_space(png, entries),
+            tables.latent_space(entries, not_used),
         )
-    sections[sec.name] = sec
+    if not_used:
+        return Section("latent_space", False, "no latents.npz could be used (see Notes)")
+    return Section(
+        "latent_space",
+        False,
+        "no run has a latents.npz (only runs of methods with a latent write one)",
+    )
 
-    # 7. qualitative: per scene, the first seed with a qualitative.npz per method
-    sections["qualitative"] = _qualitative_section(out, scenes, rows, groups, warnings)
 
-    # 8. sizing: the smallest PEACH model within the tolerance of the best, per scene
-    choices = sizing.sizing_choices(groups, method=ablation_method)
-    if choices:
-        sec = Section("sizing", True, data={"choices": choices})
-        sizing.plot(out / "sizing.png", choices)
-        (out / "sizing.md").write_text("# Sizing\n\n" + sizing.table(choices))
-        sec.files = [out / "sizing.md", out / "sizing.png"]
-    else:
-        sec = Section(
-            "sizing", False, f"no scene has {ablation_method} runs at two or more model sizes"
-        )
-    sections[sec.name] = sec
+def _sizing(inp: _Inputs, method: str) -> Section:
+    """The smallest model of ``method`` within the tolerance of the best, per scene."""
+    choices = sizing.sizing_choices(inp.groups, method=method)
+    if not choices:
+        return Section("sizing", False, f"no scene has {method} runs at two or more model sizes")
+    return _written(
+        "sizing",
+        inp,
+        {"choices": choices},
+        lambda png: sizing.plot(png, choices),
+        "# Sizing\n\n" + sizing.table(choices),
+    )
 
-    # outputs of an earlier report in the same folder that this one did not write
+
+def _remove_stale(out: Path, sections: dict[str, Section], warnings: list[str]) -> None:
+    """Outputs of an earlier report in the same folder that this one did not write."""
     written = {p.name for sec in sections.values() for p in sec.files} | {"index.md"}
     names = OUTPUT_FILES + sorted(p.name for p in out.glob(QUALITATIVE_GLOB))
     for name in names:
@@ -337,10 +397,6 @@ def build_report(
         if name not in written and stale.is_file():
             stale.unlink()
             warnings.append(f"removed {name} left in {_shown(out)} by an earlier report")
-
-    (out / "index.md").write_text(_index(coll, groups, sections, warnings))
-    files = [p for sec in sections.values() for p in sec.files] + [out / "index.md"]
-    return Report(out, coll, groups, sections, files, warnings)
 
 
 def _qualitative_section(out: Path, scenes, rows, groups, warnings: list[str]) -> Section:
