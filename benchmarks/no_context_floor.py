@@ -7,7 +7,8 @@ path: one trajectory seed each), simulate every condition under materials drawn 
 training tasks draw them and report, in normalised coordinates over the predicted nodes and
 frames 1..T-1:
 
-* the floor: variance about the mean over materials (No Context cannot go below it), and
+* the floor: variance about the mean over materials (No Context cannot go below it; the
+  unbiased estimate, as the materials are a sample), and
 * staying still: the MSE of predicting the initial state for every frame.
 
 Oracle / No Context can reach floor-limited values only when the floor is a large part of
@@ -45,8 +46,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--scene", required=True)
     ap.add_argument("--preset", default="small")
-    ap.add_argument("--conditions", type=int, default=4, help="initial conditions")
-    ap.add_argument("--materials", type=int, default=8, help="materials per condition")
+    ap.add_argument("--conditions", type=int, default=8, help="initial conditions")
+    ap.add_argument("--materials", type=int, default=16, help="materials per condition")
     ap.add_argument("--data-dir", default=None, help="for the training split's pos_scale")
     ap.add_argument("--seed", type=int, default=12345)
     a = ap.parse_args()
@@ -68,7 +69,8 @@ def main() -> None:
     floors, stills = [], []
     for g, x in enumerate(runs):
         x = x / scale
-        floors.append(float(((x - x.mean(0)) ** 2)[:, 1:].mean()))
+        n = x.shape[0]  # unbiased: the materials are a sample of the task distribution
+        floors.append(float(((x - x.mean(0)) ** 2)[:, 1:].mean()) * n / (n - 1))
         stills.append(float(((x - x[:, :1]) ** 2)[:, 1:].mean()))
         print(f"condition {g}: floor {floors[-1]:.3e}  staying still {stills[-1]:.3e}")
     floor, still = float(np.mean(floors)), float(np.mean(stills))
