@@ -1,6 +1,7 @@
 """Copy the small result files of finished runs into the repository (no checkpoints).
 
     python scripts/export_runs.py <runs root> <dest>
+    python scripts/export_runs.py --pairs <runs root> <dest>
     python scripts/export_runs.py --slim <dir>
 
 For every ``metrics.json`` under ``<runs root>``, copies it with ``config.yaml`` (Hydra's
@@ -10,11 +11,16 @@ so that ``peach-report <dest>`` rebuilds every report on any machine. A ``qualit
 that holds all C context clouds (runs made before it kept one) is copied with the first
 cloud and ``n_context`` only, compressed: the report draws one. ``--slim`` does that in
 place for every ``qualitative.npz`` under ``<dir>``.
+
+``--pairs`` writes the benchmark's layout instead: ``<dest>/<method>_seed<k>.json`` (the
+run's ``metrics.json``) with ``<dest>/<method>_seed<k>.yaml`` (its config) beside it, and
+refuses to overwrite a pair from another run directory of the same name.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 from pathlib import Path
@@ -56,11 +62,33 @@ def export(root: Path, dest: Path) -> list[Path]:
     return out
 
 
+def export_pairs(root: Path, dest: Path) -> list[Path]:
+    """Each finished run under ``root`` as ``<method>_seed<k>.json`` + ``.yaml`` in ``dest``."""
+    out, seen = [], {}
+    dest.mkdir(parents=True, exist_ok=True)
+    for m in sorted(root.rglob("metrics.json")):
+        cfg = m.parent / "config.yaml"
+        if not cfg.exists():
+            cfg = m.parent / ".hydra" / "config.yaml"
+        if not cfg.exists():
+            raise SystemExit(f"{m.parent}: no config.yaml beside metrics.json")
+        d = json.loads(m.read_text())
+        name = f"{d['method']}_seed{d['seed']}"
+        if name in seen:
+            raise SystemExit(f"{m.parent} and {seen[name]} both give {name}: export them apart")
+        seen[name] = m.parent
+        shutil.copy2(m, dest / f"{name}.json")
+        shutil.copy2(cfg, dest / f"{name}.yaml")
+        out.append(dest / f"{name}.json")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("root", type=Path)
     ap.add_argument("dest", type=Path, nargs="?")
     ap.add_argument("--slim", action="store_true", help="slim qualitative.npz under root in place")
+    ap.add_argument("--pairs", action="store_true", help="<method>_seed<k>.json + .yaml layout")
     a = ap.parse_args()
     if not a.root.is_dir():
         raise SystemExit(f"{a.root}: not a directory")
@@ -72,7 +100,7 @@ def main() -> None:
         return
     if a.dest is None:
         raise SystemExit("give a destination directory (or --slim)")
-    done = export(a.root, a.dest)
+    done = (export_pairs if a.pairs else export)(a.root, a.dest)
     print(f"exported {len(done)} runs to {a.dest}")
 
 

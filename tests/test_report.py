@@ -706,3 +706,18 @@ def test_speed_chart_takes_times_from_matching_bench_files(tmp_path):
     assert any("broken.json" in w for w in rep.warnings)
     with pytest.raises(ReportInputError, match="no_such"):
         build_report([demo], tmp_path / "out2", bench=[tmp_path / "no_such"])
+
+
+def test_benchmark_run_pairs_are_collected(tmp_path):
+    """``<method>_seed<k>.json`` with its config as ``<method>_seed<k>.yaml`` is a run; a JSON
+    file without a YAML beside it (a bench file) is not."""
+    d = tmp_path / "benchmark" / "deforming_block"
+    d.mkdir(parents=True)
+    for name in ("peach_seed0", "no_context_seed0"):
+        (d / f"{name}.json").write_bytes((DEMO / f"{name}_metrics.json").read_bytes())
+        (d / f"{name}.yaml").write_bytes((DEMO / f"{name}_config.yaml").read_bytes())
+    (d / "bench.json").write_text("{}")
+    coll = collect([tmp_path / "benchmark"])
+    assert sorted(r.method for r in coll.runs) == ["no_context", "peach"] and not coll.skipped
+    assert all(r.config_path == r.metrics_path.with_suffix(".yaml") for r in coll.runs)
+    assert all(r.size.startswith("enc") for r in coll.runs)  # the size label read the config

@@ -1,7 +1,9 @@
 """Find run outputs and read them into :class:`Run` records.
 
 A report input is a run directory, a folder searched recursively (a sweep, several sweeps) or
-a metrics file itself. Every file whose name ends in ``metrics.json`` counts: the contract's
+a metrics file itself. Every file whose name ends in ``metrics.json`` counts, and every
+``<name>.json`` with a ``<name>.yaml`` beside it (the benchmark's ``<method>_seed<k>.json``
+with its config as ``<method>_seed<k>.yaml``): the contract's
 ``<run_dir>/metrics.json`` as well as collected copies such as ``peach_seed0_metrics.json``
 and ``no_context_seed0_metrics.json`` kept side by side in one folder (``docs/results/...``).
 
@@ -152,8 +154,15 @@ class Collection:
     warnings: list[str] = field(default_factory=list)
 
 
+def is_run_pair(path: Path) -> bool:
+    """``<name>.json`` with its run's config as ``<name>.yaml`` beside it: how the benchmark
+    keeps runs (``docs/results/benchmark/<scene>/<method>_seed<k>.json``)."""
+    return path.suffix == ".json" and path.with_suffix(".yaml").is_file()
+
+
 def find_metrics_files(paths) -> list[Path]:
-    """Every ``*metrics.json`` under ``paths`` (sorted, each once).
+    """Every ``*metrics.json`` under ``paths``, and every ``<name>.json`` with a
+    ``<name>.yaml`` beside it (sorted, each once).
 
     Raises :class:`ReportInputError` naming every path that does not exist or holds none.
     """
@@ -163,12 +172,16 @@ def find_metrics_files(paths) -> list[Path]:
         if not p.exists():
             bad.append(f"{p}: no such file or directory")
         elif p.is_file():
-            if p.name.endswith(METRICS_SUFFIX):
+            if p.name.endswith(METRICS_SUFFIX) or is_run_pair(p):
                 found.setdefault(p.resolve())
             else:
                 bad.append(f"{p}: not a metrics file (its name must end in {METRICS_SUFFIX!r})")
         else:
-            files = sorted(f for f in p.rglob(f"*{METRICS_SUFFIX}") if f.is_file())
+            files = sorted(
+                f
+                for f in p.rglob("*.json")
+                if f.is_file() and (f.name.endswith(METRICS_SUFFIX) or is_run_pair(f))
+            )
             if not files:
                 bad.append(f"{p}: holds no metrics.json (nor any *{METRICS_SUFFIX})")
             for f in files:
@@ -240,14 +253,19 @@ def config_path_for(metrics_path: Path) -> Path | None:
     d, name = metrics_path.parent, metrics_path.name
     if name == METRICS_SUFFIX:
         candidates = [d / "config.yaml", d / ".hydra" / "config.yaml"]
+    elif not name.endswith(METRICS_SUFFIX):
+        candidates = [metrics_path.with_suffix(".yaml")]
     else:
         candidates = [d / f"{name[: -len(METRICS_SUFFIX)]}config.yaml"]
     return next((c for c in candidates if c.is_file()), None)
 
 
 def _sibling(metrics_path: Path, suffix: str) -> Path | None:
-    """``<prefix><suffix>`` next to ``<prefix>metrics.json``, if there is one."""
+    """``<prefix><suffix>`` next to ``<prefix>metrics.json``, if there is one (a
+    ``<name>.json`` run pair has none)."""
     d, name = metrics_path.parent, metrics_path.name
+    if not name.endswith(METRICS_SUFFIX):
+        return None
     f = d / f"{name[: -len(METRICS_SUFFIX)]}{suffix}"
     return f if f.is_file() else None
 
