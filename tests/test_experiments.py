@@ -115,3 +115,17 @@ def test_schedule_comes_from_the_size_table(scene):
         override = compose("train", overrides=[f"scene={scene}", "preset=small", "trainer.lr=5e-4"])
     assert cfg.trainer.lr == cfg.sizes.lr and cfg.trainer.ema_decay == cfg.sizes.ema_decay
     assert override.trainer.lr == 5e-4  # the command line still wins
+
+
+def test_paper_size_simulator_has_the_papers_parameter_count():
+    """The paper's runtime table gives its Trampoline simulator 3.01M parameters: MaNGO's
+    blocks at width 128 x 15 with a temporal kernel of 5 (7 would give 3.50M)."""
+    from peach.interfaces import ModelSpec
+    from peach_plugins.simulators.mango.simulator import MangoSimulator
+
+    with initialize_config_dir(str(conf_dir()), version_base="1.3"):
+        cfg = compose("train", overrides=["scene=trampoline", "preset=paper"])
+    hp = OmegaConf.to_container(cfg.simulator.hparams, resolve=True)
+    spec = ModelSpec(dim=3, n_params=2, n_frames=50, n_observed=25, n_points=512, latent_dim=128)
+    sim = MangoSimulator(spec, cfg.sizes.latent_dim, **hp)
+    assert round(sum(p.numel() for p in sim.parameters()) / 1e6, 2) == 3.01

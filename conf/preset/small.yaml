@@ -15,6 +15,7 @@ sizes:
   pstnet_radius: auto            # PSTNet ball radius: 2 point spacings at the encoder's cloud size
   simulator_width: 48
   simulator_blocks: 8
+  simulator_kernel: 7  # temporal kernel of the MaNGO blocks
   batch_size: 2
   max_steps: 2000
   lr: 1.0e-3  # higher than the paper's: a CPU run sees ~100x fewer steps

@@ -15,6 +15,7 @@ sizes:
   pstnet_radius: auto
   simulator_width: 16
   simulator_blocks: 1
+  simulator_kernel: 7  # temporal kernel of the MaNGO blocks
   batch_size: 2
   max_steps: 4
   lr: 1.0e-3  # tests

@@ -3,7 +3,7 @@ name: mango
 hparams:
   width: ${sizes.simulator_width}
   n_blocks: ${sizes.simulator_blocks}
-  kernel_size: 7
+  kernel_size: ${sizes.simulator_kernel}
   time_dim: 32
   output_scale: null  # the training split's RMS displacement (ModelSpec.disp_scale); 1.0: unscaled
   normalize_inputs: true    # standardise velocities/loads and edge geometry (online, MGN-style;
