@@ -6,7 +6,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from peach.sensing.fps import farthest_point_sample
+from peach.sensing.observe import element_labels, observe_frames
 from peach.sensing.raycast2d import Camera2D, cast_cameras_2d
 from peach.sensing.sdf2d import sample_sdf_queries, signed_distance_2d
 
@@ -28,25 +28,13 @@ def observe_2d(
     Returns pc_pos float32 [K, P, 2], pc_type int8 [K, P], pc_frames int32 [K].
     """
     mesh_pos = np.asarray(mesh_pos)
-    if every < 1:
-        raise ValueError(f"every must be >= 1, got {every}")
-    edges = np.concatenate([np.asarray(e, dtype=np.int64).reshape(-1, 2) for e, _ in bodies])
-    labels = np.concatenate(
-        [np.full(len(np.asarray(e).reshape(-1, 2)), lab, dtype=np.int8) for e, lab in bodies]
-    )
-    frames = np.arange(0, len(mesh_pos), every, dtype=np.int32)
-    pc_pos = np.empty((len(frames), n_points, 2), dtype=np.float32)
-    pc_type = np.empty((len(frames), n_points), dtype=np.int8)
-    for k, f in enumerate(frames):
-        pos = mesh_pos[f].astype(np.float64)
-        hits, hit_lab = cast_cameras_2d(pos[edges[:, 0]], pos[edges[:, 1]], labels, cameras, rng)
-        if len(hits) == 0:
-            raise ValueError(f"frame {f}: no camera ray hits any body; check camera placement")
-        start = int(rng.integers(len(hits))) if rng is not None else 0
-        idx = farthest_point_sample(hits, n_points, start=start)
-        pc_pos[k] = hits[idx]
-        pc_type[k] = hit_lab[idx]
-    return pc_pos, pc_type, frames
+    edges, labels = element_labels(bodies, 2)
+
+    def cast(pos, e, lab, r):
+        pos = pos.astype(np.float64)
+        return cast_cameras_2d(pos[e[:, 0]], pos[e[:, 1]], lab, cameras, r)
+
+    return observe_frames(mesh_pos, edges, labels, cast, n_points, every, rng)
 
 
 def sdf_targets_2d(
