@@ -65,12 +65,17 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tiny_data, uninterrupted
     assert not (tmp_path / "metrics.json").exists(), "the run finished before it was killed"
     killed_at = _step(last)
     assert 0 < killed_at < 30
+    state = torch.load(last, map_location="cpu", weights_only=True)["callbacks"]
+    before = next(v["train_seconds"] for k, v in state.items() if "PeriodicCheckpoint" in k)
+    assert before > 0
 
     p = _train(tiny_data, tmp_path, *RESUMABLE, "trainer.ema_decay=0.9")  # the same command
     assert f"step {killed_at}" in p.stdout + p.stderr
     a = json.loads((uninterrupted / "metrics.json").read_text())
     b = json.loads((tmp_path / "metrics.json").read_text())
     assert b["train"]["resumed_from_step"] == killed_at and b["train"]["steps"] == 30
+    # the wall time counts the killed segment (up to its checkpoint) and this one
+    assert before < b["train"]["wall_s"] <= before + b["train"]["segment_wall_s"]
 
     def results(m: dict) -> dict:  # all but the timings and where the run resumed
         return {k: v for k, v in m.items() if k not in ("speed", "train", "run")} | {

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import errno
 import os
+import time
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -108,12 +109,31 @@ class AtomicCheckpointIO(TorchCheckpointIO):
 class PeriodicCheckpoint(Callback):
     """Writes ``last.ckpt`` every ``every`` optimiser steps and after the last one, so a killed
     run resumes from at most ``every`` steps back and a finished run's ``last.ckpt`` holds its
-    final step."""
+    final step.
+
+    It also keeps the run's training wall time across resumes (``train_seconds``, saved in
+    the checkpoint's callback state): the time of every segment up to its last checkpoint."""
 
     def __init__(self, dirpath: str | os.PathLike, every: int) -> None:
         if every < 1:
             raise ConfigError(f"trainer.checkpoint_every must be >= 1, got {every}")
         self.path, self.every = Path(dirpath) / LAST, int(every)
+        self._before = 0.0  # seconds of earlier segments, restored from the checkpoint
+        self._start: float | None = None
+
+    def train_seconds(self) -> float:
+        """Training wall time so far, this segment included."""
+        now = 0.0 if self._start is None else time.perf_counter() - self._start
+        return self._before + now
+
+    def state_dict(self) -> dict:
+        return {"train_seconds": self.train_seconds()}
+
+    def load_state_dict(self, state_dict: dict) -> None:
+        self._before = float(state_dict.get("train_seconds", 0.0))
+
+    def on_train_start(self, trainer, pl_module) -> None:
+        self._start = time.perf_counter()
 
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
         step = trainer.global_step

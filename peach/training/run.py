@@ -379,7 +379,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
     """Train (or resume, as ``plan`` says) and test one run; writes ``metrics.json`` last."""
     import lightning as L
 
-    from peach.training.checkpoint import load_checkpoint
+    from peach.training.checkpoint import PeriodicCheckpoint, load_checkpoint
 
     run_dir = Path(run_dir)
     plan = plan or plan_run(cfg, run_dir)
@@ -446,6 +446,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
             ckpt_path=str(plan.checkpoint) if plan.checkpoint else None,
         )
         wall = time.perf_counter() - t0
+        clock = next((c for c in trainer.callbacks if isinstance(c, PeriodicCheckpoint)), None)
+        total = wall if clock is None else clock.train_seconds()
         best = best_ckpt.best_model_path
         if best:
             model.load_state_dict(load_checkpoint(best, "best checkpoint")["state_dict"])
@@ -466,7 +468,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
             "n_params": model.n_params(),
             "train": {
                 "steps": int(trainer.global_step),
-                "wall_s": round(wall, 2),
+                "wall_s": round(total, 2),  # every segment of a resumed run
+                "segment_wall_s": round(wall, 2),
                 "resumed_from_step": plan.step if plan.action == "resume" else None,
             },
             "test": test,
