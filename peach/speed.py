@@ -57,15 +57,16 @@ def scene_workload(
     lo = [scene.param_ranges[n][0] for n in scene.param_names]
     hi = [scene.param_ranges[n][1] for n in scene.param_names]
     load = record.get("node_load")
+    pos_scale = float(np.sqrt(x.var(0).mean()))
+    spacing = nearest_neighbour_spacing(list(record["pc_pos"].astype(np.float64)))
     stats = Stats(
         pos_mean=x.mean(0).tolist(),
-        pos_scale=float(np.sqrt(x.var(0).mean())),
+        pos_scale=pos_scale,
         param_min=lo,
         param_max=hi,
         load_scale=float(np.sqrt((load**2).mean())) if load is not None and load.any() else 1.0,
+        point_spacing=None if spacing is None else spacing / pos_scale,
     )
-    spacing = nearest_neighbour_spacing(list(record["pc_pos"].astype(np.float64)))
-    stats.point_spacing = None if spacing is None else spacing / stats.pos_scale
     spec = ModelSpec(
         dim=scene.dim,
         n_params=len(scene.param_names),

@@ -29,11 +29,8 @@ class BenchTiming:
     @property
     def inference_ms(self) -> float:
         """Encoding the largest timed context plus one rollout (the runs' definition)."""
-        return (
-            self.encode_ms[max(self.encode_ms)] + self.rollout_ms
-            if self.encode_ms
-            else (self.rollout_ms)
-        )
+        encode = self.encode_ms[max(self.encode_ms)] if self.encode_ms else 0.0
+        return encode + self.rollout_ms
 
     @property
     def label(self) -> str:

@@ -7,6 +7,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import torch
 from torch import Tensor
 
 from peach.data.batch import ContextBatch
@@ -16,12 +17,14 @@ from peach.errors import DataError
 @dataclass
 class ContextFrames:
     """``pos [G, K', P', D]``, ``types [G, K', P']``, ``time [G, K']`` (normalised frame times,
-    in ``pos``'s dtype) and ``rows [G]``: where the G real contexts sit among the ``B * C``."""
+    in ``pos``'s dtype), ``rows [G]``: where the G real contexts sit among the ``B * C``, and
+    ``frames [K']``: which of the K observed frames were kept (``EncoderOutput.frames``)."""
 
     pos: Tensor
     types: Tensor
     time: Tensor
     rows: Tensor
+    frames: Tensor
 
 
 def real_context_frames(
@@ -42,6 +45,7 @@ def real_context_frames(
             f"pc_type {tuple(typ.shape)} / pc_time {tuple(time.shape)} / mask "
             f"{tuple(mask.shape)} do not match pc_pos {tuple(pos.shape)}"
         )
+    kept = torch.arange(0, pos.shape[2], frame_stride, device=pos.device)
     if frame_stride > 1:
         pos, typ, time = (
             pos[:, :, ::frame_stride],
@@ -64,7 +68,7 @@ def real_context_frames(
         sub = sample(frames, points_per_frame)  # [G*K', P']
         pos = batched_gather(frames, sub).reshape(g, k, points_per_frame, d)
         typ = batched_gather(typ.reshape(g * k, p), sub).reshape(g, k, points_per_frame)
-    return ContextFrames(pos, typ, time, rows)
+    return ContextFrames(pos, typ, time, rows, kept)
 
 
 def scatter_rows(x: Tensor, rows: Tensor, n: int) -> Tensor:

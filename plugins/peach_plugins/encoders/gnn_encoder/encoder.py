@@ -185,16 +185,13 @@ class GnnEncoder(ContextEncoder):
         g, k, p, d = f.pos.shape
         m = min(self.n_centres, p)
         rows, time = f.rows, f.time  # [G], [G, K]
-        seen = torch.arange(
-            0, batch.context.pc_pos.shape[2], self.frame_stride, device=f.pos.device
-        )
         if g == 0:  # no real context at all: nothing to encode
             z = f.pos.new_zeros
             return EncoderOutput(
                 latents=z(b, c, self.latent_dim),
                 tokens=z(b, c, k * m, self.token_dim),
                 token_pos=z(b, c, k * m, d + 1),
-                frames=seen,
+                frames=f.frames,
             )
         frames, types = f.pos.reshape(g * k, p, d), f.types.reshape(g * k, p)
         patch_tokens, centres = self.tokenize(frames, types)
@@ -208,5 +205,5 @@ class GnnEncoder(ContextEncoder):
             latents=scatter_rows(latents, rows, b * c).reshape(b, c, self.latent_dim),
             tokens=scatter_rows(tokens, rows, b * c).reshape(b, c, k * m, self.token_dim),
             token_pos=scatter_rows(token_pos, rows, b * c).reshape(b, c, k * m, d + 1),
-            frames=seen,
+            frames=f.frames,
         )

@@ -144,12 +144,12 @@ class PeachEncoder(ContextEncoder):
         """Patch count M for a space-time cloud of ``n_points`` points."""
         return max(1, int(self.fps_ratio * n_points + 0.5))
 
-    def space_time_points(self, batch: TaskBatch) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+    def space_time_points(self, batch: TaskBatch) -> tuple[Tensor, Tensor, Tensor, Tensor, Tensor]:
         """The (subsampled) space-time clouds of the real contexts.
 
         Returns ``points [G, N, D+1]`` (frame-major, N = K' * P'), ``types [G, N]``, the
-        scaled frame times ``[G, K']`` and ``rows [G]`` (indices into the flattened ``B * C``
-        contexts) for the G contexts whose mask is True.
+        scaled frame times ``[G, K']``, ``rows [G]`` (indices into the flattened ``B * C``
+        contexts) for the G contexts whose mask is True, and the kept frames ``[K']``.
         """
         f = real_context_frames(
             batch.context,
@@ -163,7 +163,7 @@ class PeachEncoder(ContextEncoder):
         ftime = time * self.tau  # [G, K']
         t = ftime[:, :, None, None].expand(g, k, p, 1)
         points = torch.cat([pos, t], dim=-1).reshape(g, k * p, d + 1)
-        return points, typ.reshape(g, k * p), ftime, rows
+        return points, typ.reshape(g, k * p), ftime, rows, f.frames
 
     def encode_points(
         self, points: Tensor, types: Tensor, frame_time: Tensor | None = None
@@ -194,10 +194,8 @@ class PeachEncoder(ContextEncoder):
 
     def forward(self, batch: TaskBatch) -> EncoderOutput:
         b, c = batch.context.mask.shape
-        points, types, frame_time, rows = self.space_time_points(batch)
+        points, types, frame_time, rows, frames = self.space_time_points(batch)
         g, n, st = points.shape
-        k = batch.context.pc_pos.shape[2]
-        frames = torch.arange(0, k, self.frame_stride, device=points.device)
         if g == 0:  # no real context at all: nothing to encode
             m = self.n_tokens(n)
             z = points.new_zeros
