@@ -5,6 +5,15 @@ mgn_noise: 5.0e-4     # MeshGraphNets training noise (normalised coordinates; pa
 collider_radius: 1.0  # collider-object graph edges (this scene has no collider nodes)
 
 
-# Sizes: the preset's table (conf/preset/<preset>.yaml) as it is; set by hand (no sizing
-# sweep on this scene yet). A scene overrides entries under sizes.<preset>.
-sizes: {}
+# Sizes: the preset's table (conf/preset/<preset>.yaml) with the entries below overridden.
+# The quasi-static ramp is smooth in time, so 10-frame patches (5 latent frames) lose little
+# and make a step ~1.5x cheaper than 5-frame ones; at 2,000 steps the simulator had not yet
+# learned the response to the loads (docs/results/benchmark.md), hence the longer schedule.
+sizes:
+  small:
+    simulator_time_patch: 10
+    max_steps: 10000
+    val_every: 500
+    lr: 2.0e-3
+    ema_decay: 0.998
+
