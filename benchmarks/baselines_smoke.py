@@ -25,8 +25,9 @@ from peach.data.dataset import EpisodeDataset, EpisodeSampler, TaskStore, collat
 from peach.data.format import split_path
 from peach.data.normalize import compute_stats
 from peach.paths import conf_dir
+from peach.training.datamodule import model_spec
 from peach.training.module import PeachModule
-from peach.training.run import model_config, model_spec
+from peach.training.run import model_config
 
 METHODS = (
     "peach",

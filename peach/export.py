@@ -8,14 +8,13 @@ renames, so an interrupted export never leaves a half-written file under the fin
 from __future__ import annotations
 
 import json
-import os
 import struct
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
 
 from peach.errors import ConfigError
+from peach.io import atomic_write
 
 FORMATS = ("vtu", "xdmf", "glb", "gif")
 
@@ -26,16 +25,6 @@ def _xyz(traj: np.ndarray) -> np.ndarray:
     if traj.shape[-1] == 2:
         traj = np.concatenate([traj, np.zeros((*traj.shape[:-1], 1))], axis=-1)
     return traj
-
-
-def _atomic(path: Path, write: Callable[[Path], None]) -> Path:
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    try:
-        write(tmp)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
-    return path
 
 
 def _point_data(traj: np.ndarray, node_type: np.ndarray, t: int) -> dict:
@@ -57,7 +46,7 @@ def write_vtu(
         mesh = meshio.Mesh(
             x[t], [("triangle", np.asarray(cells))], point_data=_point_data(traj, node_type, t)
         )
-        _atomic(f, lambda p, m=mesh: meshio.write(p, m, file_format="vtu"))
+        atomic_write(f, lambda p, m=mesh: meshio.write(p, m, file_format="vtu"))
         entries.append(f'    <DataSet timestep="{t * dt:.9g}" part="0" file="{f.name}"/>')
     pvd = "\n".join(
         [
@@ -70,7 +59,7 @@ def write_vtu(
             "",
         ]
     )
-    return _atomic(out_dir / f"{name}.pvd", lambda p: p.write_text(pvd))
+    return atomic_write(out_dir / f"{name}.pvd", lambda p: p.write_text(pvd))
 
 
 def write_xdmf(
@@ -89,7 +78,7 @@ def write_xdmf(
             for t in range(x.shape[0]):
                 w.write_data(t * dt, point_data=_point_data(traj, node_type, t))
 
-    return _atomic(out_dir / f"{name}.xdmf", write)
+    return atomic_write(out_dir / f"{name}.xdmf", write)
 
 
 def write_glb(
@@ -168,7 +157,7 @@ def write_glb(
         + binary
     )
     glb = struct.pack("<III", 0x46546C67, 2, 12 + len(body)) + body
-    return _atomic(out_dir / f"{name}.glb", lambda p: p.write_bytes(glb))
+    return atomic_write(out_dir / f"{name}.glb", lambda p: p.write_bytes(glb))
 
 
 def write_gif(
@@ -224,7 +213,9 @@ def write_gif(
         return []
 
     anim = FuncAnimation(fig, frame, frames=x.shape[0], blit=False)
-    path = _atomic(out_dir / f"{name}.gif", lambda p: anim.save(p, writer=PillowWriter(fps=fps)))
+    path = atomic_write(
+        out_dir / f"{name}.gif", lambda p: anim.save(p, writer=PillowWriter(fps=fps))
+    )
     plt.close(fig)
     return path
 

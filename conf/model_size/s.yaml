@@ -1,4 +1,4 @@
 # @package _global_
-encoder: {hparams: {token_dim: 64, tokenizer_widths: [32, 64, 128]}}
-simulator: {hparams: {width: 48, n_blocks: 8}}
+# The preset's own widths (sizes.encoder_width, sizes.simulator_width, ...): s is the
+# reference size of the ladder, so it repeats nothing.
 model_size_name: s

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import peach.cli._threads  # noqa: F401  (BLAS at one thread, as peach-data runs the FEM)
 from peach.errors import PeachError
+from peach.io import atomic_write_text
 
 PROG = "peach-bench"
 
@@ -127,9 +128,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.json:
         path = Path(args.json)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(text)
-        os.replace(tmp, path)
+        atomic_write_text(path, text)
     print(text)
     return 0
 
