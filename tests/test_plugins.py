@@ -129,3 +129,39 @@ def test_aux_loss(name):
         lambda: cls(SPEC, latent_dim=enc.latent_dim, **kw),
         lambda m: [m(out, out.latents.mean(1), batch)],
     )
+
+
+# where a config deliberately differs from its class default (the comment in the YAML says why)
+CONFIG_OVERRIDES_CLASS_DEFAULT = {
+    ("simulator", "mango", "normalize_inputs"),
+    ("simulator", "mango", "output_scale"),
+}
+
+
+@pytest.mark.parametrize("group", ["encoder", "aggregator", "simulator"])
+def test_config_literals_match_the_class_defaults(group):
+    """A knob the YAML spells out (so that ``encoder.hparams.tau=8`` needs no ``+``) holds the
+    class default, so building a plugin in Python and from the config give the same model."""
+    import inspect
+
+    import yaml
+
+    from peach.paths import conf_dir
+    from peach.registry import AGGREGATORS, ENCODERS, SIMULATORS
+
+    registry = {"encoder": ENCODERS, "aggregator": AGGREGATORS, "simulator": SIMULATORS}[group]
+    checked = 0
+    for path in sorted((conf_dir() / group).glob("*.yaml")):
+        doc = yaml.safe_load(path.read_text())
+        params = inspect.signature(registry.get(doc["name"])).parameters
+        for key, value in (doc.get("hparams") or {}).items():
+            if isinstance(value, str) and "${" in value:
+                continue  # bound to the size table
+            if (group, doc["name"], key) in CONFIG_OVERRIDES_CLASS_DEFAULT:
+                continue
+            assert key in params, f"{path}: {key} is not a parameter of {doc['name']}"
+            default = params[key].default
+            default = list(default) if isinstance(default, tuple) else default
+            assert value == default, f"{path}: {key} = {value!r}, class default {default!r}"
+            checked += 1
+    assert checked or group == "aggregator"

@@ -114,7 +114,7 @@ class MgnSimulator(Simulator):
         noise_std: float = 7e-4,
         steps_per_sample: int = 4,
         normalizer_steps: int = 1000,
-        activation: str = "relu",
+        activation: str = "leaky_relu",  # as the MaNGO blocks (the paper's baselines share them)
         noise_on_prev: bool = True,
     ) -> None:
         super().__init__(spec, latent_dim)
