@@ -131,6 +131,9 @@ TRAIN_RULES = (
     Rule("trainer.progress", "bool"),
     Rule("trainer.stability", "bool"),
     Rule("trainer.accelerator", "choice", choices=("cpu", "gpu", "cuda", "mps", "auto")),
+    Rule("trainer.devices", "int", low=1),
+    Rule("trainer.num_nodes", "int", low=1),
+    Rule("trainer.strategy", "choice", choices=("auto", "ddp")),
     Rule("logger.csv", "bool"),
     Rule("logger.wandb", "bool"),
 )
@@ -157,10 +160,21 @@ def parse_shard(value: object) -> tuple[int, int] | None:
 
 
 def _train_relations(cfg: Mapping) -> list[str]:
+    bad = []
     lo, hi = _get(cfg, "trainer.context_min"), _get(cfg, "trainer.context_max")
     if isinstance(lo, int) and isinstance(hi, int) and lo > hi:
-        return [f"trainer.context_min={lo}, trainer.context_max={hi}: expected min <= max"]
-    return []
+        bad.append(f"trainer.context_min={lo}, trainer.context_max={hi}: expected min <= max")
+    devices, nodes = _get(cfg, "trainer.devices"), _get(cfg, "trainer.num_nodes")
+    batch = _get(cfg, "trainer.batch_size")
+    if all(isinstance(v, int) and v > 0 for v in (devices, nodes, batch)):
+        world = devices * nodes
+        if batch % world:
+            bad.append(
+                f"trainer.batch_size={batch} is the global batch, split across "
+                f"trainer.devices x trainer.num_nodes = {world} processes: expected a multiple "
+                f"of {world}"
+            )
+    return bad
 
 
 def check_train(cfg: Mapping) -> None:

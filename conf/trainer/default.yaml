@@ -14,7 +14,9 @@ max_val_targets: ${sizes.max_val_targets}    # per val task (null: all)
 max_test_targets: ${sizes.max_test_targets}  # per test task (null: all)
 test_context_sizes: ${sizes.test_context_sizes}
 accelerator: cpu
-devices: 1
+devices: 1                         # processes per node (DDP when more than one, or num_nodes > 1)
+num_nodes: 1
+strategy: auto                     # auto | ddp (gloo on CPU, NCCL on GPU); docs/cluster.md
 precision: 32
 num_workers: 0
 detect_nan: true                   # stop on a non-finite loss, naming step and tasks

@@ -52,9 +52,19 @@ def _main(cfg: DictConfig) -> float | None:
 
     from peach.training.module import NonFiniteLossError
     from peach.training.run import plan_run, train_and_evaluate
+    from peach.training.trainer import external_launcher
 
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     multirun = HydraConfig.get().mode.name == "MULTIRUN"
+    world = int(cfg.trainer.devices) * int(cfg.trainer.get("num_nodes", 1))
+    if multirun and world > 1 and not external_launcher():
+        print(
+            "peach-train: error: a -m sweep with trainer.devices x trainer.num_nodes > 1 needs "
+            "its processes started by torchrun or SLURM (docs/cluster.md): Lightning would "
+            "start every process's sweep again",
+            file=sys.stderr,
+        )
+        sys.exit(2)
     try:
         plan = plan_run(cfg, run_dir)
     except PeachError as exc:
@@ -82,6 +92,8 @@ def _main(cfg: DictConfig) -> float | None:
             print(f"peach-train: error: {exc}", file=sys.stderr)
             sys.exit(2)
         raise
+    if not metrics:  # a data-parallel process other than the first
+        return None
     mse = metrics["test"]["rollout_mse"]
     c = max(mse, key=int)
     print(f"peach-train: {run_dir}: test rollout MSE (C={c}) = {mse[c]:.4g}")

@@ -195,7 +195,13 @@ def context_sample(
 class EpisodeSampler(Sampler[list[Episode]]):
     """Training batches: tasks shuffled per epoch, one context size C ~ U{c_min..c_max} per
     batch, ``targets_per_task`` targets and C context trajectories drawn from the same task,
-    all distinct (several targets share one encoding of the context, as in MaNGO)."""
+    all distinct (several targets share one encoding of the context, as in MaNGO).
+
+    ``batch_size`` is the global batch. Under data parallelism every process draws the same
+    global batches and keeps its ``rank``-th share of ``world_size``, so the processes
+    together train on what one process would have; a batch with fewer episodes than
+    processes (an epoch's short last batch) is repeated cyclically to fill every share.
+    """
 
     def __init__(
         self,
@@ -205,7 +211,12 @@ class EpisodeSampler(Sampler[list[Episode]]):
         c_max: int,
         seed: int,
         targets_per_task: int = 1,
+        rank: int = 0,
+        world_size: int = 1,
     ) -> None:
+        if not 0 <= rank < world_size:
+            raise ValueError(f"rank {rank} of world size {world_size}")
+        self.rank, self.world_size = rank, world_size
         self.store, self.batch_size, self.c_min, self.c_max, self.seed = (
             store,
             batch_size,
@@ -250,7 +261,16 @@ class EpisodeSampler(Sampler[list[Episode]]):
                 extra = tuple(int(x) for x in perm[C + 1 : C + k])
                 batch.append(Episode(int(i), ctx, int(perm[0]), extra))
             if b >= skip:  # skipped batches still draw, so the rest of the epoch is unchanged
-                yield batch
+                yield self._share(batch)
+
+    def _share(self, batch: list[Episode]) -> list[Episode]:
+        w = self.world_size
+        if w == 1:
+            return batch
+        if len(batch) < w:
+            batch = [batch[k % len(batch)] for k in range(w)]
+        n = len(batch)
+        return batch[self.rank * n // w : (self.rank + 1) * n // w]
 
 
 def eval_episodes(

@@ -128,6 +128,8 @@ class EpisodeDataModule(L.LightningDataModule):
 
     def train_dataloader(self) -> torch.utils.data.DataLoader:
         tr, cfg = self.cfg.trainer, self.cfg
+        t = self.trainer  # set by Lightning when fitting; data-parallel ranks shard the batch
+        rank, world = (t.global_rank, t.world_size) if t is not None else (0, 1)
         sampler = EpisodeSampler(
             self.stores["train"],
             int(tr.batch_size),
@@ -135,6 +137,8 @@ class EpisodeDataModule(L.LightningDataModule):
             int(tr.context_max),
             int(cfg.seed),
             int(tr.get("targets_per_task", 1)),
+            rank=rank,
+            world_size=world,
         )
         # here, not in a hook: Lightning draws the first batch before any epoch hook runs
         sampler.start_at(self.start_step)
@@ -146,6 +150,7 @@ class EpisodeDataModule(L.LightningDataModule):
         )
 
     def val_dataloader(self) -> torch.utils.data.DataLoader:
+        # every process validates on all of it: the metric is then exact, not a mean of means
         tr = self.cfg.trainer
         eps = eval_episodes(self.stores["val"], self.n_ctx_max, self.n_ctx_max, tr.max_val_targets)
         bs = int(tr.batch_size)

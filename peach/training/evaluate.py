@@ -38,7 +38,7 @@ def evaluate(
     model.eval()
     rollout = {}
     per_step = None
-    param_mse = MeanMetric()
+    param_mse = MeanMetric(sync_on_compute=False)  # the first process tests alone
     has_param = "param" in model.aux and hasattr(model.aux["param"], "predict")
     sizes = list(context_sizes)
     if progress:
@@ -46,7 +46,7 @@ def evaluate(
 
         sizes = tqdm(sizes, desc="test", unit="C")
     for C in sizes:
-        mse = MeanMetric()
+        mse = MeanMetric(sync_on_compute=False)
         step_sum, step_n = None, 0
         for batch in _batches(
             dataset, eval_episodes(dataset.store, C, n_context_max, max_targets), batch_size

@@ -33,6 +33,9 @@ RESULT_NEUTRAL_KEYS = (
     "resume",
     "method_style",  # how reports draw the method
 )
+# settings added after runs were saved, with the value that reproduces what such a run did:
+# a saved config without the key counts as holding this value
+ADDED_DEFAULTS: dict[str, object] = {"trainer.strategy": "auto", "trainer.num_nodes": 1}
 # the raw size tables: their effect is the resolved ``sizes`` node, which is compared
 DERIVED_KEYS = ("scene.sizes", "preset.sizes")
 # already spelled out in the readable part of the name
@@ -78,8 +81,9 @@ def flatten(d: dict, prefix: str = "") -> dict[str, object]:
 def config_differences(saved: dict, now: dict, limit: int | None = 5) -> list[str]:
     """``"key: saved X, now Y"`` for each result-relevant setting where the configs differ."""
     skip = (*RESULT_NEUTRAL_KEYS, *DERIVED_KEYS)
-    a = {k: v for k, v in flatten(saved).items() if not _neutral(k, skip)}
     b = {k: v for k, v in flatten(now).items() if not _neutral(k, skip)}
+    a = {k: v for k, v in ADDED_DEFAULTS.items() if k in b}
+    a |= {k: v for k, v in flatten(saved).items() if not _neutral(k, skip)}
     keys = [k for k in sorted(set(a) | set(b)) if a.get(k, "<unset>") != b.get(k, "<unset>")]
     return [
         f"{k}: saved {a.get(k, '<unset>')!r}, now {b.get(k, '<unset>')!r}" for k in keys[:limit]

@@ -150,7 +150,15 @@ class PeachModule(L.LightningModule):
 
     def validation_step(self, batch: TaskBatch, batch_idx: int) -> None:
         mse = masked_rollout_mse(self(batch), batch.target)
-        self.log("val/rollout_mse", mse, batch_size=batch.task_id.numel(), prog_bar=True)
+        # every data-parallel process validates on the whole split, so the mean over processes
+        # is the metric itself; sync_dist keeps Lightning's checkpointing consistent across them
+        self.log(
+            "val/rollout_mse",
+            mse,
+            batch_size=batch.task_id.numel(),
+            prog_bar=True,
+            sync_dist=True,
+        )
 
     def configure_optimizers(self):
         params = list(self.parameters())

@@ -21,7 +21,7 @@ from peach.training.datamodule import EpisodeDataModule
 from peach.training.loggers import build_loggers
 from peach.training.module import PeachModule
 from peach.training.outputs import evaluate_run, log_test_metrics, run_metrics, write_outputs
-from peach.training.trainer import build_trainer
+from peach.training.trainer import build_trainer, global_rank
 
 log = logging.getLogger("peach")
 
@@ -148,7 +148,10 @@ def _build_model(cfg: DictConfig, spec: ModelSpec, stats: Stats) -> PeachModule:
 
 
 def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | None = None) -> dict:
-    """Train (or resume, as ``plan`` says) and test one run; writes ``metrics.json`` last."""
+    """Train (or resume, as ``plan`` says) and test one run; writes ``metrics.json`` last.
+
+    Under data parallelism every process trains; the first one tests and writes the files and
+    returns the metrics, the others return ``{}``."""
     import lightning as L
 
     from peach.training.checkpoint import PeriodicCheckpoint, load_checkpoint
@@ -157,12 +160,15 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
     plan = plan or plan_run(cfg, run_dir)
     if plan.action == "skip":
         return json.loads((run_dir / "metrics.json").read_text())
-    if plan.action == "fresh":
+    # data parallel: the first process alone writes the run directory
+    lead = global_rank(cfg) == 0
+    if plan.action == "fresh" and lead:
         _clear_outputs(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(int(cfg.num_threads))
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
-    atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
+    if lead:
+        atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
 
     data = EpisodeDataModule(cfg)
     model = _build_model(cfg, data.spec, data.stats)
@@ -171,7 +177,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
     tags = {k: identity[k] for k in ("method", "aux", "seed", "scene", "preset")}
     tags |= {"encoder": identity["encoder"], "simulator": identity["simulator"]}
     resume_step = plan.step if plan.action == "resume" else None
-    loggers = build_loggers(cfg, run_dir, tags, resume_step)
+    loggers = build_loggers(cfg, run_dir, tags, resume_step) if lead else []
     trainer, best_ckpt = build_trainer(cfg, run_dir, loggers)
     if resume_step is not None:
         log.info("resuming %s from %s (step %d)", run_dir, plan.checkpoint, plan.step)
@@ -186,6 +192,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
         ckpt = str(plan.checkpoint) if plan.checkpoint else None
         trainer.fit(model, datamodule=data, ckpt_path=ckpt)
         wall = time.perf_counter() - t0
+        if not trainer.is_global_zero:
+            return {}  # the first process tests the model and writes the run's files
         clock = next((c for c in trainer.callbacks if isinstance(c, PeriodicCheckpoint)), None)
         best = best_ckpt.best_model_path
         if best:

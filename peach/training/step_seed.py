@@ -17,14 +17,16 @@ import torch
 from lightning.pytorch.callbacks import Callback
 
 
-def step_seed(seed: int, step: int) -> int:
-    """A 63-bit seed for optimiser step ``step`` of a run seeded ``seed``."""
-    state = np.random.SeedSequence([int(seed) & 0xFFFFFFFF, 0x5EED, int(step)]).generate_state(2)
+def step_seed(seed: int, step: int, rank: int = 0) -> int:
+    """A 63-bit seed for optimiser step ``step`` of a run seeded ``seed``; data-parallel
+    process ``rank`` > 0 gets its own stream (its share of the batch needs other draws)."""
+    key = [int(seed) & 0xFFFFFFFF, 0x5EED, int(step)] + ([int(rank)] if rank else [])
+    state = np.random.SeedSequence(key).generate_state(2)
     return int((int(state[0]) << 31) ^ int(state[1])) & ((1 << 63) - 1)
 
 
-def seed_step(seed: int, step: int) -> None:
-    s = step_seed(seed, step)
+def seed_step(seed: int, step: int, rank: int = 0) -> None:
+    s = step_seed(seed, step, rank)
     torch.manual_seed(s)
     np.random.seed(s & 0xFFFFFFFF)
     random.seed(s)
@@ -37,4 +39,4 @@ class StepSeed(Callback):
         self.seed = int(seed)
 
     def on_train_batch_start(self, trainer, pl_module, batch, batch_idx) -> None:
-        seed_step(self.seed, trainer.global_step)
+        seed_step(self.seed, trainer.global_step, trainer.global_rank)

@@ -2,11 +2,44 @@
 
 from __future__ import annotations
 
+import os
+from datetime import timedelta
 from pathlib import Path
 
 from omegaconf import DictConfig
 
 from peach.training.ema import ema_callback
+
+# rank 0 tests the model after fit while the other processes of a sweep wait for the next run
+DDP_TIMEOUT = timedelta(hours=4)
+
+
+def external_launcher() -> bool:
+    """Whether torchrun, SLURM or Lightning's own launcher started this process as one of
+    several, so that Lightning must not start the others itself."""
+    return any(k in os.environ for k in ("RANK", "LOCAL_RANK", "SLURM_PROCID"))
+
+
+def global_rank(cfg: DictConfig) -> int:
+    """This process's rank among the data-parallel processes, known before the trainer exists
+    (from the launcher's environment); 0 for a single process."""
+    env = os.environ
+    for key in ("RANK", "SLURM_PROCID"):
+        if key in env:
+            return int(env[key])
+    if "LOCAL_RANK" in env:  # Lightning's launcher: NODE_RANK x devices + LOCAL_RANK
+        return int(env.get("NODE_RANK", 0)) * int(cfg.trainer.devices) + int(env["LOCAL_RANK"])
+    return 0
+
+
+def _strategy(cfg: DictConfig):
+    name = str(cfg.trainer.get("strategy", "auto"))
+    world = int(cfg.trainer.devices) * int(cfg.trainer.get("num_nodes", 1))
+    if name == "ddp" or (name == "auto" and world > 1):
+        from lightning.pytorch.strategies import DDPStrategy
+
+        return DDPStrategy(timeout=DDP_TIMEOUT)  # gloo on CPU, NCCL on GPU
+    return name
 
 
 def build_trainer(cfg: DictConfig, run_dir: Path, loggers: list):
@@ -44,6 +77,8 @@ def build_trainer(cfg: DictConfig, run_dir: Path, loggers: list):
         num_sanity_val_steps=0,
         accelerator=str(tr.accelerator),
         devices=tr.devices,
+        num_nodes=int(tr.get("num_nodes", 1)),
+        strategy=_strategy(cfg),
         precision=tr.precision,
         gradient_clip_val=float(tr.grad_clip),
         callbacks=callbacks,

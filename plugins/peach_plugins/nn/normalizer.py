@@ -2,13 +2,34 @@
 
 Per-feature mean and standard deviation accumulated over the first ``max_steps`` training
 updates, then frozen.  The statistics are registered buffers, so they travel with the
-``state_dict`` (checkpoints, ``load_state_dict``) and with ``.to(device)``.
+``state_dict`` (checkpoints, ``load_state_dict``) and with ``.to(device)``.  Under data
+parallelism (``torch.distributed``) each update merges the rows of every process.
 """
 
 from __future__ import annotations
 
 import torch
+import torch.distributed as dist
 from torch import Tensor, nn
+
+
+def _data_parallel() -> bool:
+    return dist.is_available() and dist.is_initialized() and dist.get_world_size() > 1
+
+
+def _global_moments(rows: Tensor) -> tuple[float, Tensor, Tensor]:
+    """Row count, mean and sum of squared deviations [size] over every process's ``rows``
+    [n, size], so that data-parallel processes keep identical statistics, those of the
+    global batch (every process must call this at the same update)."""
+    head = torch.cat([rows.new_tensor([rows.shape[0]]), rows.sum(0)])
+    dist.all_reduce(head)
+    n = float(head[0])
+    if n == 0:
+        return 0.0, head[1:], head[1:]
+    mean = head[1:] / n
+    m2 = (rows - mean).square().sum(0)
+    dist.all_reduce(m2)
+    return n, mean, m2
 
 
 class OnlineNormalizer(nn.Module):
@@ -47,12 +68,17 @@ class OnlineNormalizer(nn.Module):
         rows = x.detach().reshape(-1, self.size)
         if mask is not None:
             rows = rows[mask.reshape(-1)]
-        n_b = rows.shape[0]
+        rows = rows.to(self.mean_.dtype)
+        if _data_parallel():
+            n_b, mean_b, m2_b = _global_moments(rows)
+        else:
+            n_b = rows.shape[0]
+            if n_b == 0:
+                return
+            mean_b = rows.mean(0)
+            m2_b = (rows - mean_b).square().sum(0)
         if n_b == 0:
             return
-        rows = rows.to(self.mean_.dtype)
-        mean_b = rows.mean(0)
-        m2_b = (rows - mean_b).square().sum(0)
         n_a = self.count
         total = n_a + n_b
         delta = mean_b - self.mean_
