@@ -59,6 +59,7 @@ def _write_run(d: Path, scene, method, aux, seed, mse8, speed, sizes=SMALL, augm
             # grows 10x from the first to the last of 10 steps
             "rollout_mse_per_step": [mse8 * (1 + t) / 10 for t in range(10)],
             "param_mse": None,
+            **({"point_to_mesh": {"mean": 0.5 * mse8**0.5}} if method == "peach" else {}),
         },
         "speed": {"encode_ms": {"1": enc / 8, "8": enc}, "rollout_ms": roll, "device": "cpu"},
     }
@@ -721,3 +722,15 @@ def test_benchmark_run_pairs_are_collected(tmp_path):
     assert sorted(r.method for r in coll.runs) == ["no_context", "peach"] and not coll.skipped
     assert all(r.config_path == r.metrics_path.with_suffix(".yaml") for r in coll.runs)
     assert all(r.size.startswith("enc") for r in coll.runs)  # the size label read the config
+
+
+def test_point_to_mesh_is_reported_where_runs_measured_it(report):
+    md = (report.out / "main_results.md").read_text()
+    rows = md.split("## All groups")[1]
+    rows = [ln.split("|")[1:-1] for ln in rows.splitlines() if ln.startswith("| Scene")]
+    assert rows, "no group rows"
+    peach = [r for r in rows if r[1].strip() == "PEACH"]
+    others = [r for r in rows if r[1].strip() != "PEACH"]
+    assert peach and others
+    assert all(r[-1].strip() not in ("—", "") for r in peach)
+    assert all(r[-1].strip() == "—" for r in others)

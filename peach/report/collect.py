@@ -106,6 +106,7 @@ class Run:
     experiment: str | None
     rollout_mse: dict[int, float]  # context size -> full-rollout MSE
     per_step: tuple[float, ...] | None = None
+    point_to_mesh: float | None = None  # mean distance of observed points to the prediction
     encode_ms: dict[int, float] | None = None
     rollout_ms: float | None = None
     device: str | None = None
@@ -433,6 +434,8 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
     else:
         per_step = None
 
+    p2m = _number(_get(m, "test", "point_to_mesh", "mean"))
+
     speed = m.get("speed") if isinstance(m.get("speed"), dict) else {}
     encode_ms = _by_context(speed.get("encode_ms"))
     rollout_ms = _number(speed.get("rollout_ms"))
@@ -456,6 +459,7 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
         experiment=_get(cfg, "experiment_name"),
         rollout_mse=mse,
         per_step=per_step,
+        point_to_mesh=p2m if p2m is not None and math.isfinite(p2m) else None,
         encode_ms=encode_ms,
         rollout_ms=rollout_ms,
         device=speed.get("device") if isinstance(speed.get("device"), str) else None,

@@ -69,6 +69,10 @@ class Group:
             return mean_std([])
         return mean_std(r.rollout_mse[c] for r in self.runs if c in r.rollout_mse)
 
+    def point_to_mesh(self) -> Stat:
+        """Point-to-mesh distance at the largest context (runs that measured it)."""
+        return mean_std(r.point_to_mesh for r in self.runs if r.point_to_mesh is not None)
+
     def inference_ms(self) -> Stat:
         return mean_std(r.inference_ms for r in self.runs if r.inference_ms is not None)
 

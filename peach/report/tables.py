@@ -37,6 +37,11 @@ def _seeds(g: Group) -> str:
     return ", ".join("?" if s is None else str(s) for s in g.seeds)
 
 
+def _p2m(g: Group) -> str:
+    s = g.point_to_mesh()
+    return _stat(s) if s.n else "—"
+
+
 def _variant_row(g: Group) -> list[str]:
     k = g.key
     return [method_label(k.method), k.aux, augment_label(k.augment), g.size_text]
@@ -74,17 +79,32 @@ def main_results(scenes: list[str], rows: dict[str, list[Group]], groups: list[G
         )
     )
     out.append("\n## All groups\n")
+    out.append(
+        "point-to-mesh: mean distance from the test targets' observed object points to the "
+        "predicted surface at the largest context, in the normalised units of the MSE "
+        "(metrics.json `test.point_to_mesh`; — for runs that did not measure it).\n"
+    )
     order = sort_methods(g.key.method for g in groups)
     groups = sorted(
         groups, key=lambda g: (g.key.scene, order.index(g.key.method), g.key.sort_key())
     )
     out.append(
         md_table(
-            ["scene", "method", "aux", "augment", "model size", "C", "seeds", "MSE"],
+            [
+                "scene",
+                "method",
+                "aux",
+                "augment",
+                "model size",
+                "C",
+                "seeds",
+                "MSE",
+                "point-to-mesh",
+            ],
             [
                 [scene_label(g.key.scene)]
                 + _variant_row(g)
-                + [str(g.max_context), _seeds(g), _stat(g.mse())]
+                + [str(g.max_context), _seeds(g), _stat(g.mse()), _p2m(g)]
                 for g in groups
             ],
         )

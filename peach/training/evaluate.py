@@ -73,6 +73,59 @@ def evaluate(
 
 
 @torch.no_grad()
+def point_to_mesh(
+    model: PeachModule,
+    dataset: EpisodeDataset,
+    n_context: int,
+    batch_size: int = 4,
+    max_targets: int | None = None,
+    n_frames: int = 8,
+) -> dict:
+    """Mean distance from each test target's observed object points to the predicted
+    surface (normalised units, as the rollout MSE), at C = ``n_context``, on ``n_frames``
+    observed frames spread over the trajectory (the last included): ``mean``,
+    ``per_frame`` [n_frames], the mesh ``frames`` they observe, and ``truth``, the same
+    distance to the true surface (the floor set by the sensor: ~0 for ray-cast clouds).
+    """
+    from peach.sensing.point_to_mesh import object_surface, point_to_surface
+
+    model.eval()
+    store, stats = dataset.store, dataset.stats
+    episodes = eval_episodes(store, n_context, n_context, max_targets)
+    mean, scale = np.asarray(stats.pos_mean, dtype=np.float64), float(stats.pos_scale)
+    device = next(model.parameters()).device
+    d_pred, d_true, frames = [], [], None  # per target: [n_frames]
+    for k in range(0, len(episodes), batch_size):
+        chunk = episodes[k : k + batch_size]
+        batch = collate([dataset[e] for e in chunk]).to(device)
+        _, latent = model.encode(batch)
+        pred = model.simulator.rollout(batch.target, latent).double().cpu().numpy()
+        for b, ep in enumerate(chunk):
+            rec = store.traj(ep.task, ep.target)
+            n_obs = len(rec["pc_frames"])
+            pick = np.unique(np.linspace(0, n_obs - 1, min(n_frames, n_obs)).round().astype(int))
+            frames = rec["pc_frames"][pick] if frames is None else frames
+            surface = object_surface(rec["cells"], rec["node_type"], rec["mesh_pos"].shape[-1])
+            N = rec["mesh_pos"].shape[1]
+            row_pred, row_true = [], []
+            for j in pick:
+                t = int(rec["pc_frames"][j])
+                pts = rec["pc_pos"][j][rec["pc_type"][j] == 0]
+                guess = pred[b, t, :N] * scale + mean
+                row_pred.append(point_to_surface(pts, guess, surface).mean() / scale)
+                row_true.append(point_to_surface(pts, rec["mesh_pos"][t], surface).mean() / scale)
+            d_pred.append(row_pred)
+            d_true.append(row_true)
+    per_frame = np.mean(d_pred, axis=0)
+    return {
+        "mean": float(per_frame.mean()),
+        "per_frame": per_frame.tolist(),
+        "frames": [int(f) for f in frames],
+        "truth": float(np.mean(d_true)),
+    }
+
+
+@torch.no_grad()
 def measure_speed(
     model: PeachModule, dataset: EpisodeDataset, context_sizes: Sequence[int], repeats: int = 5
 ) -> dict:

@@ -18,6 +18,7 @@ from peach.training.datamodule import EpisodeDataModule
 from peach.training.evaluate import (
     evaluate,
     measure_speed,
+    point_to_mesh,
     qualitative_sample,
     stability,
     task_latents,
@@ -25,7 +26,8 @@ from peach.training.evaluate import (
 
 
 def evaluate_run(cfg: DictConfig, model, data: EpisodeDataModule) -> dict:
-    """Rollout MSE per context size on every test split, speed and (if asked) stability."""
+    """Rollout MSE per context size and point-to-mesh distance on every test split, speed and
+    (if asked) stability."""
     tr = cfg.trainer
     splits = data.eval_splits
     results = {
@@ -40,6 +42,14 @@ def evaluate_run(cfg: DictConfig, model, data: EpisodeDataModule) -> dict:
         )
         for s in splits
     }
+    for s in splits:  # the surface error a depth sensor would see, at the largest context
+        results[s]["point_to_mesh"] = point_to_mesh(
+            model,
+            data.datasets[s],
+            data.n_ctx_max,
+            batch_size=int(tr.batch_size),
+            max_targets=tr.max_test_targets,
+        )
     first = data.datasets[splits[0]]
     robust = (
         stability(
