@@ -381,3 +381,15 @@ def test_settings_rules_name_option_value_and_range():
     msg = str(exc.value)
     assert "trainer.lr=inf: expected a finite number > 0" in msg
     assert "trainer.context_min=5, trainer.context_max=2: expected min <= max" in msg
+
+
+def test_settings_added_later_keep_older_runs_resumable():
+    """A config saved before ``trainer.strategy`` / ``trainer.num_nodes`` existed is the same
+    run as today's default; another value of them is a different run."""
+    from peach.training.identity import config_differences
+
+    old = {"seed": 0, "trainer": {"lr": 1e-3, "devices": 1}}
+    now = {"seed": 0, "trainer": {"lr": 1e-3, "devices": 1, "strategy": "auto", "num_nodes": 1}}
+    assert config_differences(old, now) == []
+    now["trainer"]["num_nodes"] = 2
+    assert config_differences(old, now) == ["trainer.num_nodes: saved 1, now 2"]
