@@ -36,3 +36,8 @@ def point_to_surface(points: np.ndarray, pos: np.ndarray, surface: np.ndarray) -
     if pos.shape[1] == 2:
         return np.abs(signed_distance_2d(points, pos[surface[:, 0]], pos[surface[:, 1]]))
     return np.abs(signed_distance_3d(points, pos, surface))
+
+
+def spread_frames(n_observed: int, n: int) -> np.ndarray:
+    """Indices of ``n`` observed frames spread evenly from the first to the last."""
+    return np.unique(np.linspace(0, n_observed - 1, min(n, n_observed)).round().astype(int))

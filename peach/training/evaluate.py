@@ -87,7 +87,7 @@ def point_to_mesh(
     ``per_frame`` [n_frames], the mesh ``frames`` they observe, and ``truth``, the same
     distance to the true surface (the floor set by the sensor: ~0 for ray-cast clouds).
     """
-    from peach.sensing.point_to_mesh import object_surface, point_to_surface
+    from peach.sensing.point_to_mesh import object_surface, point_to_surface, spread_frames
 
     model.eval()
     store, stats = dataset.store, dataset.stats
@@ -102,8 +102,7 @@ def point_to_mesh(
         pred = model.simulator.rollout(batch.target, latent).double().cpu().numpy()
         for b, ep in enumerate(chunk):
             rec = store.traj(ep.task, ep.target)
-            n_obs = len(rec["pc_frames"])
-            pick = np.unique(np.linspace(0, n_obs - 1, min(n_frames, n_obs)).round().astype(int))
+            pick = spread_frames(len(rec["pc_frames"]), n_frames)
             frames = rec["pc_frames"][pick] if frames is None else frames
             surface = object_surface(rec["cells"], rec["node_type"], rec["mesh_pos"].shape[-1])
             N = rec["mesh_pos"].shape[1]

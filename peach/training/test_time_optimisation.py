@@ -19,7 +19,7 @@ from torch import Tensor
 
 from peach.data.dataset import Episode, EpisodeDataset, collate, eval_episodes
 from peach.interfaces import masked_rollout_mse
-from peach.sensing.point_to_mesh import object_surface
+from peach.sensing.point_to_mesh import object_surface, spread_frames
 
 
 def surface_samples(cells: np.ndarray, node_type: np.ndarray, n_nodes: int, dim: int) -> Tensor:
@@ -60,8 +60,7 @@ class ContextFit:
         self.clouds, self.valid, self.frames, self.weights = [], [], [], []
         for j in context:
             rec = store.traj(task, j)
-            n_obs = len(rec["pc_frames"])
-            pick = np.unique(np.linspace(0, n_obs - 1, min(frames, n_obs)).round().astype(int))
+            pick = spread_frames(len(rec["pc_frames"]), frames)
             self.frames.append(torch.from_numpy(rec["pc_frames"][pick].astype(np.int64)))
             self.clouds.append(torch.from_numpy(stats.pos(rec["pc_pos"][pick])))
             self.valid.append(torch.from_numpy(rec["pc_type"][pick] == 0).float())
