@@ -23,6 +23,18 @@ class ScenePreset:
     n_sdf_queries: int = 256  # SDF queries per observed frame, Q
     options: Mapping[str, object] = field(default_factory=dict)  # scene-specific knobs
 
+    @classmethod
+    def for_tests(cls, trajectories_per_task: int = 3, **options: object) -> ScenePreset:
+        """The ``tiny`` size every scene has: seconds of generation, 3 / 2 / 2 tasks, clouds
+        of 64 points with 32 SDF queries; ``options`` make the scene's mesh coarse."""
+        return cls(
+            tasks={"train": 3, "val": 2, "test": 2},
+            trajectories_per_task=trajectories_per_task,
+            n_points=64,
+            n_sdf_queries=32,
+            options=options,
+        )
+
 
 class Scene(ABC):
     """A family of physical systems; a *task* fixes its physical parameters.

@@ -51,26 +51,16 @@ class BendingBeam(Scene):
     log_params = ("youngs_modulus", "relaxation_time")
     presets = {
         # seconds, for tests: element size x 2.5 (~20 x 2 elements), one BDF2 step per frame
-        "tiny": ScenePreset(
-            tasks={"train": 3, "val": 2, "test": 2},
-            trajectories_per_task=3,
-            n_points=64,
-            n_sdf_queries=32,
-            options={"mesh_scale": 2.5, "steps_per_frame": 1},
-        ),
+        "tiny": ScenePreset.for_tests(mesh_scale=2.5, steps_per_frame=1),
         # the CPU benchmark scale: ~10 min with jobs=2 on an idle 2-core machine
         "small": ScenePreset(
             tasks={"train": 48, "val": 8, "test": 8},
             trajectories_per_task=10,
-            n_points=512,
-            n_sdf_queries=256,
         ),
         # the paper's counts
         "paper": ScenePreset(
             tasks={"train": 380, "val": 60, "test": 60},
             trajectories_per_task=10,
-            n_points=512,
-            n_sdf_queries=256,
         ),
     }
 

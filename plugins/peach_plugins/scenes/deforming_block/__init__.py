@@ -35,26 +35,16 @@ class DeformingBlock(Scene):
     option_names = ("n_frames", "nx", "ny", "ood")
     presets = {
         # seconds, for tests: coarse 5x5 mesh and 12 frames
-        "tiny": ScenePreset(
-            tasks={"train": 3, "val": 2, "test": 2},
-            trajectories_per_task=4,
-            n_points=64,
-            n_sdf_queries=32,
-            options={"n_frames": 12, "nx": 5, "ny": 5},
-        ),
+        "tiny": ScenePreset.for_tests(4, n_frames=12, nx=5, ny=5),
         # the CPU benchmark scale: a few minutes with jobs=2 (docs/results/data_generation.md)
         "small": ScenePreset(
             tasks={"train": 96, "val": 12, "test": 12},
             trajectories_per_task=16,
-            n_points=512,
-            n_sdf_queries=256,
         ),
         # the paper's counts
         "paper": ScenePreset(
             tasks={"train": 600, "val": 100, "test": 100},
             trajectories_per_task=16,
-            n_points=512,
-            n_sdf_queries=256,
         ),
     }
     # The out-of-distribution split (paper, appendix): train/val from the middle of the

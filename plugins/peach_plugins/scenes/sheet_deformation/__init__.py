@@ -39,26 +39,16 @@ class SheetDeformation(Scene):
     log_params = ("youngs_modulus",)
     presets = {
         # seconds, for tests: coarse 7x7 mesh, 8 frames, a small camera image
-        "tiny": ScenePreset(
-            tasks={"train": 3, "val": 2, "test": 2},
-            trajectories_per_task=3,
-            n_points=64,
-            n_sdf_queries=32,
-            options={"n_frames": 8, "n": 7, "camera_px": (64, 48)},
-        ),
+        "tiny": ScenePreset.for_tests(n_frames=8, n=7, camera_px=(64, 48)),
         # the CPU benchmark scale (docs/results/data_generation.md)
         "small": ScenePreset(
             tasks={"train": 64, "val": 8, "test": 8},
             trajectories_per_task=16,
-            n_points=512,
-            n_sdf_queries=256,
         ),
         # the paper's counts
         "paper": ScenePreset(
             tasks={"train": 460, "val": 50, "test": 50},
             trajectories_per_task=16,
-            n_points=512,
-            n_sdf_queries=256,
         ),
     }
 

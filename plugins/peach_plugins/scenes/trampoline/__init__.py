@@ -94,13 +94,7 @@ class Trampoline(Scene):
     presets = {
         # seconds, for tests: 8 x 8 quads (145 nodes; the spacing needs balls >= 40 mm),
         # a 42-node ball, 9 frames
-        "tiny": ScenePreset(
-            tasks={"train": 3, "val": 2, "test": 2},
-            trajectories_per_task=3,
-            n_points=64,
-            n_sdf_queries=32,
-            options={"n_grid": 8, "n_frames": 9, "ball_subdivisions": 1, "min_diameter": 0.04},
-        ),
+        "tiny": ScenePreset.for_tests(n_grid=8, n_frames=9, ball_subdivisions=1, min_diameter=0.04),
         # the CPU benchmark scale (docs/results/data_generation.md)
         "small": ScenePreset(
             tasks={"train": 64, "val": 8, "test": 8},
