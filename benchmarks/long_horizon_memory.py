@@ -1,0 +1,96 @@
+"""Peak training memory of the paper-size MaNGO simulator against the trajectory length,
+with and without block checkpointing (``simulator.hparams.checkpoint_blocks``).
+
+Each (frames, checkpointing) pair runs in a fresh process, so the peak resident memory it
+reports belongs to that configuration alone: the process builds the simulator (width 128,
+15 blocks, temporal kernel 5, one latent frame per frame: the paper's size) on the
+Deforming-Block-sized synthetic batch of ``mango_bench.py`` (97 nodes, ~570 edges) with T
+frames, takes one forward+backward to warm up and one more that is measured, and reports the
+growth of its peak RSS over the state before the first step, and the step's wall time.
+
+    python benchmarks/long_horizon_memory.py [--frames 25 52 100 200] [--json FILE]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import subprocess
+import sys
+import time
+from datetime import date
+from pathlib import Path
+
+import torch
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # Linux: kB
+
+
+def one(frames: int, checkpoint: bool) -> dict:
+    from mango_bench import block_scene
+
+    from peach.interfaces.spec import ModelSpec
+    from peach_plugins.simulators.mango.simulator import MangoSimulator
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    target = block_scene(n_frames=frames)
+    spec = ModelSpec(dim=2, n_params=1, n_frames=frames, n_observed=1, n_points=1, latent_dim=128)
+    sim = MangoSimulator(
+        spec, 128, width=128, n_blocks=15, kernel_size=5, checkpoint_blocks=checkpoint
+    )
+    latent = torch.randn(1, 128, requires_grad=True)
+    before = _rss_mb()
+
+    def step() -> float:
+        t0 = time.perf_counter()
+        sim.zero_grad(set_to_none=True)
+        sim.training_loss(target, latent).backward()
+        return time.perf_counter() - t0
+
+    step()
+    seconds = step()
+    return {
+        "frames": frames,
+        "checkpoint_blocks": checkpoint,
+        "peak_rss_growth_mb": round(_rss_mb() - before, 1),
+        "step_s": round(seconds, 3),
+        "params": sum(p.numel() for p in sim.parameters()),
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--frames", type=int, nargs="+", default=[25, 52, 100, 200])
+    ap.add_argument("--json", default=None)
+    ap.add_argument("--one", nargs=2, metavar=("FRAMES", "CHECKPOINT"), help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.one:
+        print(json.dumps(one(int(args.one[0]), args.one[1] == "1")))
+        return
+    rows = []
+    for frames in args.frames:
+        for ckpt in (False, True):
+            out = subprocess.run(
+                [sys.executable, __file__, "--one", str(frames), str(int(ckpt))],
+                capture_output=True,
+                text=True,
+                check=True,
+            )
+            rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
+            print(json.dumps(rows[-1]), flush=True)
+    if args.json:
+        from peach.io import atomic_write_text
+
+        path = Path(args.json)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(
+            path, json.dumps({"date": date.today().isoformat(), "rows": rows}, indent=2)
+        )
+
+
+if __name__ == "__main__":
+    main()
