@@ -6,7 +6,9 @@ reports belongs to that configuration alone: the process builds the simulator (w
 15 blocks, temporal kernel 5, one latent frame per frame: the paper's size) on the
 Deforming-Block-sized synthetic batch of ``mango_bench.py`` (97 nodes, ~570 edges) with T
 frames, takes one forward+backward to warm up and one more that is measured, and reports the
-growth of its peak RSS over the state before the first step, and the step's wall time.
+growth of its peak RSS over the state before the first step, the step's wall time, and the
+bytes autograd saves for the backward (counted with saved-tensor hooks, each storage once):
+the part of the memory that checkpointing targets.
 
     python benchmarks/long_horizon_memory.py [--frames 25 52 100 200] [--json FILE]
 """
@@ -53,10 +55,21 @@ def one(frames: int, checkpoint: bool) -> dict:
 
     step()
     seconds = step()
+    peak = _rss_mb() - before
+    saved = {}  # storage -> bytes: what autograd keeps for the backward, counted once
+
+    def pack(t: torch.Tensor) -> torch.Tensor:
+        saved[t.untyped_storage().data_ptr()] = t.untyped_storage().nbytes()
+        return t
+
+    with torch.autograd.graph.saved_tensors_hooks(pack, lambda t: t):
+        loss = sim.training_loss(target, latent)
+    del loss
     return {
         "frames": frames,
         "checkpoint_blocks": checkpoint,
-        "peak_rss_growth_mb": round(_rss_mb() - before, 1),
+        "peak_rss_growth_mb": round(peak, 1),
+        "saved_for_backward_mb": round(sum(saved.values()) / 2**20, 1),
         "step_s": round(seconds, 3),
         "params": sum(p.numel() for p in sim.parameters()),
     }
