@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import platform
+import statistics
 import time
 from datetime import date
 from pathlib import Path
@@ -35,19 +36,32 @@ def encoded(model, dataset: EpisodeDataset, n_context: int, max_tasks: int | Non
     and targets as ``evaluate_tto``."""
     episodes = eval_episodes(dataset.store, n_context, n_context, None)
     tasks = sorted({e.task for e in episodes})[:max_tasks]
-    mse, n, seconds = 0.0, 0, []
+    mse, n, seconds, rollout = 0.0, 0, [], []
     with torch.no_grad():
         for task in tasks:
             eps = [e for e in episodes if e.task == task]
             batch = collate([dataset[e] for e in eps])
             t0 = time.perf_counter()
             _, z = model.encode(batch)
-            seconds.append(time.perf_counter() - t0)
+            t1 = time.perf_counter()
             pred = model.simulator.rollout(batch.target, z)
+            rollout.append((time.perf_counter() - t1) / len(eps))
+            seconds.append(t1 - t0)
             mse += float(masked_rollout_mse(pred, batch.target)) * len(eps)
             n += len(eps)
-    seconds.sort()
-    return {"rollout_mse": mse / n, "encode_seconds_per_task": seconds[len(seconds) // 2]}
+    return {
+        "rollout_mse": mse / n,
+        "encode_seconds_per_task": statistics.median(seconds),
+        "rollout_seconds_per_target": statistics.median(rollout),
+    }
+
+
+def _method(checkpoint: Path) -> str | None:
+    """The run's ``method_name`` from the ``config.yaml`` beside its ``checkpoints/``."""
+    import yaml
+
+    cfg = checkpoint.parent.parent / "config.yaml"
+    return (yaml.safe_load(cfg.read_text()) or {}).get("method_name") if cfg.exists() else None
 
 
 def main() -> None:
@@ -87,6 +101,7 @@ def main() -> None:
     result = {
         "checkpoint": str(args.checkpoint),
         "scene": model.scene,
+        "method": _method(Path(args.checkpoint)),
         "split": args.split,
         "tto": tto,
         "encoder": enc,

@@ -734,3 +734,22 @@ def test_point_to_mesh_is_reported_where_runs_measured_it(report):
     assert peach and others
     assert all(r[-1].strip() not in ("—", "") for r in peach)
     assert all(r[-1].strip() == "—" for r in others)
+
+
+def test_test_time_optimisation_is_a_point_of_the_speed_chart(sweep, tmp_path):
+    tto = tmp_path / "tto.json"
+    tto.write_text(json.dumps({
+        "scene": "scene_a", "method": "oracle",
+        "tto": {"rollout_mse": 1.5e-3, "fit_seconds_per_task": 40.0, "iters": 50, "init": "zeros"},
+        "encoder": {"rollout_seconds_per_target": 0.05},
+    }))  # fmt: skip
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps({"scene": "scene_a", "tto": {"rollout_mse": "x"}}))
+    rep = build_report([sweep], tmp_path / "out", tto=[tto, bad])
+    md = (rep.out / "speed_accuracy.md").read_text()
+    row = next(ln for ln in md.splitlines() if ln.startswith("| TTO on Oracle"))
+    assert "| 40050.0 |" in row and "| 0.0015 |" in row, row  # fit + one rollout, in ms
+    assert "tto.json" in row and "50 steps" in row
+    assert any("bad.json" in w and "tto.rollout_mse" in w for w in rep.warnings)
+    with pytest.raises(ReportInputError, match="--tto"):
+        build_report([sweep], tmp_path / "out2", tto=[tmp_path / "missing.json"])

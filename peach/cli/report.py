@@ -1,5 +1,5 @@
 """``peach-report RUN_DIR [RUN_DIR ...] --out FOLDER [--fem-seconds scene=SECONDS ...]
-[--bench FILE_OR_FOLDER ...]``."""
+[--bench FILE_OR_FOLDER ...] [--tto FILE_OR_FOLDER ...]``."""
 
 from __future__ import annotations
 
@@ -51,6 +51,15 @@ def _parser() -> argparse.ArgumentParser:
         "counts) instead of the times the runs measured",
     )
     p.add_argument(
+        "--tto",
+        nargs="+",
+        action="extend",
+        default=[],
+        metavar="FILE_OR_FOLDER",
+        help="benchmarks/test_time_optimisation.py --json files (or folders): test-time "
+        "optimisation drawn beside the methods in the speed chart",
+    )
+    p.add_argument(
         "--ablation-method",
         default="peach",
         metavar="METHOD",
@@ -71,6 +80,7 @@ def main(argv: list[str] | None = None) -> int:
             fem_seconds=parse_fem_seconds(args.fem_seconds),
             ablation_method=args.ablation_method,
             bench=args.bench,
+            tto=args.tto,
         )
     except PeachError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)

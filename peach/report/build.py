@@ -25,6 +25,7 @@ from peach.report.groups import (
 from peach.report.latents import load_latents, project
 from peach.report.qualitative import frame_indices, frame_mse, load_qualitative, rollout_mse
 from peach.report.style import augment_label, sort_aux, sort_methods
+from peach.report.tto import TTOPoint, load_tto
 
 SECTIONS: dict[str, tuple[str, str]] = {
     "main_results": (
@@ -147,11 +148,14 @@ def build_report(
     fem_seconds: dict[str, float] | None = None,
     ablation_method: str = "peach",
     bench=None,
+    tto=None,
 ) -> Report:
     """Read the runs under ``paths`` and write the report into folder ``out``.
 
     ``bench``: ``peach-bench --json`` files or folders; the speed chart takes a group's
     inference time from the bench file of the same model where one exists (``bench.py``).
+    ``tto``: ``benchmarks/test_time_optimisation.py --json`` files or folders, drawn as extra
+    points of the speed chart (``tto.py``).
 
     Raises :class:`ReportInputError` for a path that does not exist or holds no metrics file,
     and when no metrics file could be used at all.
@@ -162,6 +166,7 @@ def build_report(
         raise ReportInputError(f"no usable run among {len(coll.skipped)} metrics files ({reasons})")
     try:
         timings = load_bench(bench or [], coll.warnings)
+        tto_points = load_tto(tto or [], coll.warnings)
     except FileNotFoundError as exc:
         raise ReportInputError(str(exc)) from exc
     out = Path(out)
@@ -173,7 +178,7 @@ def build_report(
             _main_results(inp),
             _context_size(inp),
             _ablations(inp, ablation_method),
-            _speed_accuracy(inp, dict(fem_seconds or {}), timings),
+            _speed_accuracy(inp, dict(fem_seconds or {}), timings, tto_points),
             _stability(inp),
             _latent_space(inp),
             _qualitative_section(out, inp.scenes, inp.rows, inp.groups, inp.warnings),
@@ -261,7 +266,10 @@ def _ablations(inp: _Inputs, method: str) -> Section:
 
 
 def _speed_accuracy(
-    inp: _Inputs, fem_seconds: dict[str, float], timings: list[BenchTiming]
+    inp: _Inputs,
+    fem_seconds: dict[str, float],
+    timings: list[BenchTiming],
+    tto: list[TTOPoint] = (),
 ) -> Section:
     def bench_for(g) -> BenchTiming | None:
         parts = {r.n_params_parts for r in g.runs if r.n_params_parts}
@@ -297,9 +305,13 @@ def _speed_accuracy(
                 "front": pareto_front([(p["x"].mean, p["y"].mean) for p in points]),
                 "fem_ms": None if fem is None else fem * 1e3,
                 "fem_source": fem_source,
+                "tto": [t for t in tto if t.scene == inp.base_scene.get(s, s)],
             }
         )
     known = set(inp.scenes) | set(inp.base_scene.values())
+    for t in tto:
+        if t.scene not in known:
+            inp.warnings.append(f"--tto {t.path.name}: scene {t.scene!r} has no run")
     for s in sorted(set(fem_seconds) - known):
         inp.warnings.append(f"--fem-seconds names scene {s!r}, which no run has")
     if not panels:

@@ -295,6 +295,25 @@ def speed_accuracy(path: Path, panels: list[dict], all_sizes: list[str]) -> Colo
             sizes.add(g.key.size)
             xs_all += [x.mean - xerr[0][0], x.mean + xerr[1][0]]
             ys_all += [y.mean - yerr[0][0], y.mean + yerr[1][0]]
+        for t in p.get("tto", ()):
+            if not (_positive(t.inference_ms) and _positive(t.mse)):
+                continue
+            ax.scatter(
+                [t.inference_ms],
+                [t.mse],
+                color=method_color(t.method),
+                marker="*",
+                s=120,
+                edgecolors="black",
+                linewidths=0.6,
+                zorder=4,
+            )
+            ax.annotate(
+                t.label, (t.inference_ms, t.mse), textcoords="offset points", xytext=(6, -8),
+                fontsize=6,
+            )  # fmt: skip
+            xs_all.append(t.inference_ms)
+            ys_all.append(t.mse)
         front = [p["points"][i] for i in p["front"]]
         if front:
             fx = [pt["x"].mean for pt in front]

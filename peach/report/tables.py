@@ -183,7 +183,9 @@ def speed_accuracy(panels: list[dict]) -> str:
         "column: `peach-bench`); otherwise it is the runs' own `speed.encode_ms` + "
         "`speed.rollout_ms` (mean ± std over seeds), measured after training, possibly while "
         "other runs shared the cores. One point per method and model size; the Pareto front "
-        "(no other point is both faster and more accurate) is marked. " + STAT_NOTE + "\n",
+        "(no other point is both faster and more accurate) is marked. Test-time optimisation "
+        "(`--tto`, a star) is the time to fit one task's material plus one rollout, from "
+        "the benchmark's own run. " + STAT_NOTE + "\n",
     ]
     for p in panels:
         out.append(f"## {scene_label(p['scene'])}\n")
@@ -224,6 +226,21 @@ def speed_accuracy(panels: list[dict]) -> str:
         ]
         if fem:
             header.append("speed-up vs FEM")
+        for t in p.get("tto", ()):
+            row = [
+                f"TTO on {method_label(t.method)}'s simulator",
+                "",
+                "",
+                "",
+                "",
+                fmt_ms(t.inference_ms),
+                f"{t.mse:.3g}",
+                "",
+                f"`{t.path.name}` ({t.iters} steps, init {t.init})",
+            ]
+            if fem:
+                row.append(f"{fem / t.inference_ms:.3g}×" if t.inference_ms > 0 else "—")
+            rows.append(row)
         out.append(md_table(header, rows))
         used = sorted({pt["bench"].path.name for pt in p["points"] if pt.get("bench")})
         if used:
