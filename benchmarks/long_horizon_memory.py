@@ -8,7 +8,8 @@ Deforming-Block-sized synthetic batch of ``mango_bench.py`` (97 nodes, ~570 edge
 frames, takes one forward+backward to warm up and one more that is measured, and reports the
 growth of its peak RSS over the state before the first step, the step's wall time, and the
 bytes autograd saves for the backward (counted with saved-tensor hooks, each storage once):
-the part of the memory that checkpointing targets.
+the part of the memory that checkpointing targets. Every configuration runs under glibc's
+default allocator settings and with a fixed mmap threshold (``MALLOC_MMAP_THRESHOLD_``).
 
     python benchmarks/long_horizon_memory.py [--frames 25 52 100 200] [--json FILE]
 """
@@ -17,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import subprocess
 import sys
@@ -25,6 +27,14 @@ from datetime import date
 from pathlib import Path
 
 import torch
+
+
+# glibc's malloc by default raises its mmap threshold as large blocks are freed, after which
+# freed activations stay in the heap and count in the RSS; a fixed threshold returns them
+ALLOCATORS = {
+    "glibc default": {},
+    "glibc, mmap threshold 128 KiB": {"MALLOC_MMAP_THRESHOLD_": "131072"},
+}
 
 
 def _rss_mb() -> float:
@@ -85,16 +95,18 @@ def main() -> None:
         print(json.dumps(one(int(args.one[0]), args.one[1] == "1")))
         return
     rows = []
-    for frames in args.frames:
-        for ckpt in (False, True):
-            out = subprocess.run(
-                [sys.executable, __file__, "--one", str(frames), str(int(ckpt))],
-                capture_output=True,
-                text=True,
-                check=True,
-            )
-            rows.append(json.loads(out.stdout.strip().splitlines()[-1]))
-            print(json.dumps(rows[-1]), flush=True)
+    for alloc, extra in ALLOCATORS.items():
+        for frames in args.frames:
+            for ckpt in (False, True):
+                out = subprocess.run(
+                    [sys.executable, __file__, "--one", str(frames), str(int(ckpt))],
+                    capture_output=True,
+                    text=True,
+                    check=True,
+                    env={**os.environ, **extra},
+                )
+                rows.append({"allocator": alloc, **json.loads(out.stdout.strip().splitlines()[-1])})
+                print(json.dumps(rows[-1]), flush=True)
     if args.json:
         from peach.io import atomic_write_text
 
