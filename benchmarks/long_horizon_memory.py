@@ -28,7 +28,6 @@ from pathlib import Path
 
 import torch
 
-
 # glibc's malloc by default raises its mmap threshold as large blocks are freed, after which
 # freed activations stay in the heap and count in the RSS; a fixed threshold returns them
 ALLOCATORS = {
