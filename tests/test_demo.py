@@ -6,7 +6,7 @@ import subprocess
 import pytest
 from conftest import BIN
 
-from peach.cli.demo import parse_args, plan
+from peach.cli.demo import LONG, parse_args, plan
 from peach.errors import ConfigError
 
 
@@ -27,11 +27,11 @@ def test_standard_plan_trains_side_by_side_one_thread_each():
     assert str(runs[0].run_dir).startswith("runs/demo/")
 
 
-def test_long_plan_gives_peach_20000_steps_in_turn_with_two_threads():
+def test_long_plan_gives_peach_more_steps_in_turn_with_two_threads():
     runs, together = plan(*parse_args(["long=true"]))
     assert not together
     peach, nc = (_args(r) for r in runs)
-    assert peach["trainer.max_steps"] == "20000"
+    assert f"trainer.max_steps={peach['trainer.max_steps']}" in LONG["peach"]
     assert "trainer.max_steps" not in nc
     assert peach["num_threads"] == nc["num_threads"] == "2"
     assert str(runs[0].run_dir).startswith("runs/demo_long/")
