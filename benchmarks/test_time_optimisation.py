@@ -42,8 +42,9 @@ def encoded(model, dataset: EpisodeDataset, n_context: int, max_tasks: int | Non
             eps = [e for e in episodes if e.task == task]
             batch = collate([dataset[e] for e in eps])
             t0 = time.perf_counter()
-            _, z = model.encode(batch)
+            _, z = model.encode(collate([dataset[eps[0]]]))  # the task's contexts, once
             t1 = time.perf_counter()
+            z = None if z is None else z.expand(len(eps), -1)
             pred = model.simulator.rollout(batch.target, z)
             rollout.append((time.perf_counter() - t1) / len(eps))
             seconds.append(t1 - t0)
