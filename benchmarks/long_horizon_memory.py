@@ -84,14 +84,62 @@ def one(frames: int, checkpoint: bool) -> dict:
     }
 
 
+def plot(rows: list[dict], path: Path) -> None:
+    """Memory against frames: saved activations and peak RSS under each allocator, with
+    (dashed) and without (solid) block checkpointing."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.2, 3.6))
+    series = [("saved for backward", None, "saved_for_backward_mb", "#4e79a7")]
+    series += [
+        (f"peak RSS, {a}", a, "peak_rss_growth_mb", c)
+        for a, c in zip(ALLOCATORS, ("#e15759", "#59a14f"), strict=False)
+    ]
+    for label, alloc, key, color in series:
+        for ckpt, ls in ((False, "-"), (True, "--")):
+            pts = sorted(
+                (r["frames"], r[key])
+                for r in rows
+                if r["checkpoint_blocks"] == ckpt
+                and (alloc is None or r["allocator"] == alloc)
+                and (alloc is not None or r["allocator"] == next(iter(ALLOCATORS)))
+            )
+            if pts:
+                ax.plot(
+                    *zip(*pts),
+                    ls=ls,
+                    marker="o",
+                    ms=3,
+                    color=color,
+                    label=f"{label}{', checkpointed' if ckpt else ''}",
+                )
+    ax.set_xlabel("frames T")
+    ax.set_ylabel("MB (one training step, 1 trajectory)")
+    ax.set_title("Paper-size MaNGO simulator (3.01M parameters)", fontsize=9)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=6)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--frames", type=int, nargs="+", default=[25, 52, 100, 200])
     ap.add_argument("--json", default=None)
+    ap.add_argument("--plot", default=None, help="PNG of memory against frames")
+    ap.add_argument("--from-json", default=None, help="plot an earlier --json file, run nothing")
     ap.add_argument("--one", nargs=2, metavar=("FRAMES", "CHECKPOINT"), help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.one:
         print(json.dumps(one(int(args.one[0]), args.one[1] == "1")))
+        return
+    if args.from_json:
+        plot(json.loads(Path(args.from_json).read_text())["rows"], Path(args.plot))
         return
     rows = []
     for alloc, extra in ALLOCATORS.items():
