@@ -99,23 +99,17 @@ def plot(rows: list[dict], path: Path) -> None:
         for a, c in zip(ALLOCATORS, ("#e15759", "#59a14f"), strict=False)
     ]
     for label, alloc, key, color in series:
+        want = alloc or next(iter(ALLOCATORS))  # saved bytes do not depend on the allocator
         for ckpt, ls in ((False, "-"), (True, "--")):
             pts = sorted(
                 (r["frames"], r[key])
                 for r in rows
-                if r["checkpoint_blocks"] == ckpt
-                and (alloc is None or r["allocator"] == alloc)
-                and (alloc is not None or r["allocator"] == next(iter(ALLOCATORS)))
+                if r["checkpoint_blocks"] == ckpt and r["allocator"] == want
             )
             if pts:
-                ax.plot(
-                    *zip(*pts),
-                    ls=ls,
-                    marker="o",
-                    ms=3,
-                    color=color,
-                    label=f"{label}{', checkpointed' if ckpt else ''}",
-                )
+                suffix = ", checkpointed" if ckpt else ""
+                ax.plot([p[0] for p in pts], [p[1] for p in pts], ls=ls, marker="o", ms=3,
+                        color=color, label=label + suffix)  # fmt: skip
     ax.set_xlabel("frames T")
     ax.set_ylabel("MB (one training step, 1 trajectory)")
     ax.set_title("Paper-size MaNGO simulator (3.01M parameters)", fontsize=9)
