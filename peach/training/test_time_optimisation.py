@@ -134,6 +134,9 @@ def evaluate_tto(
     its targets (those ``eval_episodes`` tests): full-rollout MSE, the fit's wall time per
     task, and the Chamfer loss before and after. ``init``: ``zeros`` or ``encoder`` (start
     from the model's own encoding of the same contexts: TTO as a refinement)."""
+    if model.simulator.latent_dim == 0:
+        raise ValueError("test-time optimisation needs a simulator conditioned on a latent; "
+                         "this model's has none (No Context)")  # fmt: skip
     model.eval()
     episodes = eval_episodes(dataset.store, n_context, n_context, max_targets)
     tasks = sorted({e.task for e in episodes})[:max_tasks]
