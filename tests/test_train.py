@@ -94,7 +94,9 @@ def test_run_writes_the_contract(tiny_run):
     assert m["test"]["param_mse"] is not None
     p2m = m["test"]["point_to_mesh"]  # the ray-cast clouds lie on the true surface
     assert p2m["mean"] > 0 and p2m["truth"] < 1e-3 * p2m["mean"]
-    assert len(p2m["per_frame"]) == len(p2m["frames"]) and p2m["frames"][-1] == 11
+    assert len(p2m["per_frame"]) == len(p2m["frames"]) == 6  # tiny: 6 observed frames
+    assert p2m["frames"] == sorted(p2m["frames"]) and p2m["frames"][0] == 0
+    assert p2m["per_frame"][0] < 1e-3 * p2m["mean"]  # frame 0 is the given initial state
     assert set(m["speed"]["encode_ms"]) == {"1", "2"} and m["speed"]["device"] == "cpu"
     st = m["stability"]
     assert 0.0 <= st["diverged_fraction"] <= 1.0 and st["context_size"] == 2
