@@ -9,9 +9,10 @@ counts follow from every size setting, so equal counts mean the same architectur
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
+
+from peach.report.json_inputs import json_files, non_negative
 
 
 @dataclass(frozen=True)
@@ -37,22 +38,6 @@ class BenchTiming:
         return f"peach-bench, {self.threads} thread{'s' if self.threads != 1 else ''}"
 
 
-def _files(paths) -> list[Path]:
-    out = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            out += sorted(p.rglob("*.json"))
-        elif p.exists():
-            out.append(p)
-        else:
-            raise FileNotFoundError(f"--bench {p}: no such file or folder")
-    return out
-
-
-def _ms(x) -> float | None:
-    return float(x) if isinstance(x, int | float) and math.isfinite(x) and x >= 0 else None
-
-
 def read_bench(path: Path) -> BenchTiming:
     """One ``peach-bench --json`` file; ValueError naming the file and field when malformed."""
     try:
@@ -69,12 +54,12 @@ def read_bench(path: Path) -> BenchTiming:
         isinstance(counts.get(k), int) for k in ("encoder", "simulator", "aux")
     ):
         raise ValueError(f"{path}: field 'n_params' must hold integer encoder/simulator/aux")
-    rollout = _ms((d.get("rollout_ms_per_trajectory") or {}).get("1"))
+    rollout = non_negative((d.get("rollout_ms_per_trajectory") or {}).get("1"))
     if rollout is None:
         raise ValueError(f"{path}: field 'rollout_ms_per_trajectory' needs a batch-1 time ('1')")
     encode = {}
     for c, ms in (d.get("encode_ms") or {}).items():
-        if not str(c).isdigit() or _ms(ms) is None:
+        if not str(c).isdigit() or non_negative(ms) is None:
             raise ValueError(f"{path}: field 'encode_ms' must map context sizes to ms")
         encode[int(c)] = float(ms)
     return BenchTiming(
@@ -85,7 +70,7 @@ def read_bench(path: Path) -> BenchTiming:
         encode_ms=encode,
         rollout_ms=rollout,
         threads=int(d.get("threads", 1)),
-        fem_ms=_ms(d.get("fem_ms_per_trajectory")),
+        fem_ms=non_negative(d.get("fem_ms_per_trajectory")),
         date=str(d.get("date", "")),
     )
 
@@ -93,7 +78,7 @@ def read_bench(path: Path) -> BenchTiming:
 def load_bench(paths, warnings: list[str]) -> list[BenchTiming]:
     """Every bench file under ``paths``; malformed files are left out with a warning."""
     out = []
-    for f in _files(paths):
+    for f in json_files(paths, "--bench"):
         try:
             out.append(read_bench(f))
         except ValueError as exc:

@@ -5,9 +5,10 @@ rollout, against the rollout MSE of the fitted latent."""
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
+
+from peach.report.json_inputs import json_files, non_negative
 
 
 @dataclass(frozen=True)
@@ -25,22 +26,6 @@ class TTOPoint:
         return f"TTO ({self.iters} steps)"
 
 
-def _files(paths) -> list[Path]:
-    out = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            out += sorted(p.rglob("*.json"))
-        elif p.exists():
-            out.append(p)
-        else:
-            raise FileNotFoundError(f"--tto {p}: no such file or folder")
-    return out
-
-
-def _number(x) -> float | None:
-    return float(x) if isinstance(x, int | float) and math.isfinite(x) and x >= 0 else None
-
-
 def read_tto(path: Path) -> TTOPoint:
     """One benchmark file; ValueError naming the file and field when malformed."""
     try:
@@ -50,13 +35,13 @@ def read_tto(path: Path) -> TTOPoint:
     tto, enc = d.get("tto"), d.get("encoder") or {}
     if not isinstance(tto, dict):
         raise ValueError(f"{path}: no 'tto' block (not a test_time_optimisation.py file)")
-    mse, fit = _number(tto.get("rollout_mse")), _number(tto.get("fit_seconds_per_task"))
+    mse, fit = non_negative(tto.get("rollout_mse")), non_negative(tto.get("fit_seconds_per_task"))
     for name, v in (("tto.rollout_mse", mse), ("tto.fit_seconds_per_task", fit)):
         if v is None:
             raise ValueError(f"{path}: {name} must be a non-negative number")
     if not isinstance(d.get("scene"), str):
         raise ValueError(f"{path}: scene must be a string")
-    rollout = _number(enc.get("rollout_seconds_per_target")) or 0.0
+    rollout = non_negative(enc.get("rollout_seconds_per_target")) or 0.0
     return TTOPoint(
         path=path,
         scene=d["scene"],
@@ -71,7 +56,7 @@ def read_tto(path: Path) -> TTOPoint:
 def load_tto(paths, warnings: list[str]) -> list[TTOPoint]:
     """Every readable file under ``paths``; unreadable ones become warnings."""
     points = []
-    for f in _files(paths):
+    for f in json_files(paths, "--tto"):
         try:
             points.append(read_tto(f))
         except ValueError as exc:
