@@ -1,7 +1,7 @@
 """Copy the small result files of finished runs into the repository (no checkpoints).
 
     python scripts/export_runs.py <runs root> <dest>
-    python scripts/export_runs.py --pairs <runs root> <dest>
+    python scripts/export_runs.py --pairs [--scene <scene>] <runs root> <dest>
     python scripts/export_runs.py --slim <dir>
 
 For every ``metrics.json`` under ``<runs root>``, copies it with ``config.yaml`` (Hydra's
@@ -62,11 +62,14 @@ def export(root: Path, dest: Path) -> list[Path]:
     return out
 
 
-def export_pairs(root: Path, dest: Path) -> list[Path]:
-    """Each finished run under ``root`` as ``<method>_seed<k>.json`` + ``.yaml`` in ``dest``."""
+def export_pairs(root: Path, dest: Path, scene: str | None = None) -> list[Path]:
+    """Each finished run under ``root`` (of ``scene`` only, when given) as
+    ``<method>_seed<k>.json`` + ``.yaml`` in ``dest``."""
     out, seen = [], {}
     dest.mkdir(parents=True, exist_ok=True)
     for m in sorted(root.rglob("metrics.json")):
+        if scene is not None and json.loads(m.read_text()).get("scene") != scene:
+            continue
         cfg = m.parent / "config.yaml"
         if not cfg.exists():
             cfg = m.parent / ".hydra" / "config.yaml"
@@ -89,6 +92,7 @@ def main() -> None:
     ap.add_argument("dest", type=Path, nargs="?")
     ap.add_argument("--slim", action="store_true", help="slim qualitative.npz under root in place")
     ap.add_argument("--pairs", action="store_true", help="<method>_seed<k>.json + .yaml layout")
+    ap.add_argument("--scene", default=None, help="with --pairs: only the runs of this scene")
     a = ap.parse_args()
     if not a.root.is_dir():
         raise SystemExit(f"{a.root}: not a directory")
@@ -100,7 +104,9 @@ def main() -> None:
         return
     if a.dest is None:
         raise SystemExit("give a destination directory (or --slim)")
-    done = (export_pairs if a.pairs else export)(a.root, a.dest)
+    if a.scene is not None and not a.pairs:
+        raise SystemExit("--scene needs --pairs")
+    done = export_pairs(a.root, a.dest, a.scene) if a.pairs else export(a.root, a.dest)
     print(f"exported {len(done)} runs to {a.dest}")
 
 
