@@ -86,12 +86,16 @@ def _log_axis(ax, values, axis: str = "y", snap: bool = False) -> None:
 
 
 def _ms_ticks(ax) -> None:
-    """Plain millisecond labels (50, 100, 200, ...) on a log x axis; denser on a narrow one."""
+    """Plain millisecond labels (50, 100, 200, ...) on a log x axis; denser on a narrow one,
+    decades only on a wide one."""
     lo, hi = ax.get_xlim()
-    narrow = math.log10(hi / lo) < 0.6
-    subs = (
-        (1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0) if narrow else (1.0, 2.0, 5.0)
-    )
+    decades = math.log10(hi / lo)
+    if decades < 0.6:
+        subs = (1.0, 1.25, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0)
+    elif decades <= 3:
+        subs = (1.0, 2.0, 5.0)
+    else:  # e.g. test-time optimisation beside encoders: only whole decades fit
+        subs = (1.0,)
     ax.xaxis.set_major_locator(LogLocator(base=10, subs=subs))
     ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
     ax.xaxis.set_minor_formatter(NullFormatter())
