@@ -137,6 +137,8 @@ def evaluate_tto(
     if model.simulator.latent_dim == 0:
         raise ValueError("test-time optimisation needs a simulator conditioned on a latent; "
                          "this model's has none (No Context)")  # fmt: skip
+    if init not in ("zeros", "encoder"):
+        raise ValueError(f"init must be 'zeros' or 'encoder', got {init!r}")
     model.eval()
     episodes = eval_episodes(dataset.store, n_context, n_context, max_targets)
     tasks = sorted({e.task for e in episodes})[:max_tasks]
@@ -150,13 +152,10 @@ def evaluate_tto(
         fit = ContextFit(dataset, task, eps[0].context, frames)
         batch = collate([dataset[e] for e in eps])
         with torch.no_grad():
-            if init == "encoder":
-                _, z0 = model.encode(batch)
-                z0 = z0[:1]
-            elif init == "zeros":
-                z0 = torch.zeros(1, model.simulator.latent_dim)
+            if init == "encoder":  # the task's targets share one context: encode it once
+                _, z0 = model.encode(collate([dataset[eps[0]]]))
             else:
-                raise ValueError(f"init must be 'zeros' or 'encoder', got {init!r}")
+                z0 = torch.zeros(1, model.simulator.latent_dim)
             before.append(float(fit.loss(model.simulator, z0)))
         t0 = time.perf_counter()
         z, curve = fit_latent(model, fit, z0, iters=iters, lr=lr)
