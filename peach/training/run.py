@@ -174,8 +174,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
     model = _build_model(cfg, data.spec, data.stats)
     data.build_datasets("sdf" in model.aux, model.encoder.consumes == "mesh")
     identity = run_identity(cfg, run_dir.name)
-    tags = {k: identity[k] for k in ("method", "aux", "seed", "scene", "preset")}
-    tags |= {"encoder": identity["encoder"], "simulator": identity["simulator"]}
+    tag_keys = ("method", "aux", "seed", "scene", "preset", "encoder", "simulator")
+    tags = {k: identity[k] for k in tag_keys}
     resume_step = plan.step if plan.action == "resume" else None
     loggers = build_loggers(cfg, run_dir, tags, resume_step) if lead else []
     trainer, best_ckpt = build_trainer(cfg, run_dir, loggers)
