@@ -32,9 +32,11 @@ def evaluate(
     max_targets: int | None = None,
     n_context_max: int = 8,
     progress: bool = False,
+    surface: bool = False,
 ) -> dict:
     """Metrics on ``dataset`` (a test split): the ``test`` block of ``metrics.json``
-    (docs/training.md, "metrics.json")."""
+    (docs/training.md, "metrics.json"); with ``surface``, also ``point_to_mesh`` (see
+    :class:`SurfaceDistance`), from the largest context size's rollouts."""
     model.eval()
     rollout = {}
     per_step = None
@@ -45,17 +47,22 @@ def evaluate(
         from tqdm import tqdm
 
         sizes = tqdm(sizes, desc="test", unit="C")
+    distance = SurfaceDistance(dataset) if surface else None
+    device = next(model.parameters()).device
     for C in sizes:
         mse = MeanMetric(sync_on_compute=False)
         step_sum, step_n = None, 0
-        for batch in _batches(
-            dataset, eval_episodes(dataset.store, C, n_context_max, max_targets), batch_size
-        ):
+        episodes = eval_episodes(dataset.store, C, n_context_max, max_targets)
+        for k in range(0, len(episodes), batch_size):
+            chunk = episodes[k : k + batch_size]
+            batch = collate([dataset[e] for e in chunk]).to(device)
             enc, latent = model.encode(batch)
             pred = model.simulator.rollout(batch.target, latent)
             B = batch.task_id.numel()
             mse.update(masked_rollout_mse(pred, batch.target), weight=B)
             if C == max(context_sizes):
+                if distance is not None:
+                    distance.update(chunk, pred)
                 s = masked_rollout_mse(pred, batch.target, per_step=True) * B
                 step_sum = s if step_sum is None else step_sum + s
                 step_n += B
@@ -65,63 +72,69 @@ def evaluate(
         rollout[str(C)] = float(mse.compute())
         if step_sum is not None:
             per_step = (step_sum / step_n).tolist()
-    return {
+    out = {
         "rollout_mse": rollout,
         "rollout_mse_per_step": per_step,
         "param_mse": float(param_mse.compute()) if param_mse.update_count else None,
     }
+    if distance is not None:
+        out["point_to_mesh"] = distance.compute()
+    return out
 
 
-@torch.no_grad()
-def point_to_mesh(
-    model: PeachModule,
-    dataset: EpisodeDataset,
-    n_context: int,
-    batch_size: int = 4,
-    max_targets: int | None = None,
-    n_frames: int = 8,
-) -> dict:
-    """Mean distance from each test target's observed object points to the predicted
-    surface (normalised units, as the rollout MSE), at C = ``n_context``, on ``n_frames``
-    observed frames spread over the trajectory (the last included): ``mean``,
-    ``per_frame`` [n_frames], the mesh ``frames`` they observe, and ``truth``, the same
-    distance to the true surface (the floor set by the sensor: ~0 for ray-cast clouds).
+class SurfaceDistance:
+    """Mean distance from each test target's observed object points to the predicted surface
+    (normalised units, as the rollout MSE), on ``n_frames`` observed frames spread over the
+    trajectory (the last included). :meth:`compute` gives ``mean``, ``per_frame``
+    [n_frames], the mesh ``frames`` they observe, and ``truth``, the same distance to the
+    true surface (the floor set by the sensor: ~0 for ray-cast clouds).
+
+    It is fed the rollouts the MSE was measured on, so it costs no extra simulation.
     """
-    from peach.sensing.point_to_mesh import object_surface, point_to_surface, spread_frames
 
-    model.eval()
-    store, stats = dataset.store, dataset.stats
-    episodes = eval_episodes(store, n_context, n_context, max_targets)
-    mean, scale = np.asarray(stats.pos_mean, dtype=np.float64), float(stats.pos_scale)
-    device = next(model.parameters()).device
-    d_pred, d_true, frames = [], [], None  # per target: [n_frames]
-    for k in range(0, len(episodes), batch_size):
-        chunk = episodes[k : k + batch_size]
-        batch = collate([dataset[e] for e in chunk]).to(device)
-        _, latent = model.encode(batch)
-        pred = model.simulator.rollout(batch.target, latent).double().cpu().numpy()
-        for b, ep in enumerate(chunk):
-            rec = store.traj(ep.task, ep.target)
-            pick = spread_frames(len(rec["pc_frames"]), n_frames)
-            frames = rec["pc_frames"][pick] if frames is None else frames
+    def __init__(self, dataset: EpisodeDataset, n_frames: int = 8) -> None:
+        self.store, self.n_frames = dataset.store, n_frames
+        stats = dataset.stats
+        self.mean = np.asarray(stats.pos_mean, dtype=np.float64)
+        self.scale = float(stats.pos_scale)
+        self.d_pred: list[list[float]] = []  # per target: [n_frames]
+        self.d_true: list[list[float]] = []
+        self.frames = None
+
+    def update(self, episodes: Sequence, pred: torch.Tensor) -> None:
+        """``pred`` [B, T, N, D]: the normalised rollouts of ``episodes`` (B of them)."""
+        from peach.sensing.point_to_mesh import object_surface, point_to_surface, spread_frames
+
+        pred = pred.double().cpu().numpy()
+        for b, ep in enumerate(episodes):
+            rec = self.store.traj(ep.task, ep.target)
+            pick = spread_frames(len(rec["pc_frames"]), self.n_frames)
+            if self.frames is None:
+                self.frames = rec["pc_frames"][pick]
             surface = object_surface(rec["cells"], rec["node_type"], rec["mesh_pos"].shape[-1])
             N = rec["mesh_pos"].shape[1]
             row_pred, row_true = [], []
             for j in pick:
                 t = int(rec["pc_frames"][j])
                 pts = rec["pc_pos"][j][rec["pc_type"][j] == 0]
-                guess = pred[b, t, :N] * scale + mean
-                row_pred.append(point_to_surface(pts, guess, surface).mean() / scale)
-                row_true.append(point_to_surface(pts, rec["mesh_pos"][t], surface).mean() / scale)
-            d_pred.append(row_pred)
-            d_true.append(row_true)
-    per_frame = np.mean(d_pred, axis=0)
-    return {
-        "mean": float(per_frame.mean()),
-        "per_frame": per_frame.tolist(),
-        "frames": [int(f) for f in frames],
-        "truth": float(np.mean(d_true)),
-    }
+                guess = pred[b, t, :N] * self.scale + self.mean
+                row_pred.append(point_to_surface(pts, guess, surface).mean() / self.scale)
+                row_true.append(
+                    point_to_surface(pts, rec["mesh_pos"][t], surface).mean() / self.scale
+                )
+            self.d_pred.append(row_pred)
+            self.d_true.append(row_true)
+
+    def compute(self) -> dict:
+        if not self.d_pred:
+            raise ValueError("SurfaceDistance.compute: no rollouts were given to update()")
+        per_frame = np.mean(self.d_pred, axis=0)
+        return {
+            "mean": float(per_frame.mean()),
+            "per_frame": per_frame.tolist(),
+            "frames": [int(f) for f in self.frames],
+            "truth": float(np.mean(self.d_true)),
+        }
 
 
 @torch.no_grad()

@@ -18,7 +18,6 @@ from peach.training.datamodule import EpisodeDataModule
 from peach.training.evaluate import (
     evaluate,
     measure_speed,
-    point_to_mesh,
     qualitative_sample,
     stability,
     task_latents,
@@ -39,17 +38,10 @@ def evaluate_run(cfg: DictConfig, model, data: EpisodeDataModule) -> dict:
             max_targets=tr.max_test_targets,
             n_context_max=data.n_ctx_max,
             progress=bool(tr.progress),
+            surface=True,  # the surface error a depth sensor would see
         )
         for s in splits
     }
-    for s in splits:  # the surface error a depth sensor would see, at the largest context
-        results[s]["point_to_mesh"] = point_to_mesh(
-            model,
-            data.datasets[s],
-            data.n_ctx_max,
-            batch_size=int(tr.batch_size),
-            max_targets=tr.max_test_targets,
-        )
     first = data.datasets[splits[0]]
     robust = (
         stability(
