@@ -107,8 +107,9 @@ def read_states(
     for f in files:
         try:
             m = meshio.read(f)
-        except Exception as exc:
-            raise DataError(f"mesh={f}: meshio cannot read it ({exc})") from None
+        except (Exception, SystemExit) as exc:  # meshio exits on some unreadable files
+            why = f"not a {f.suffix} file it reads" if isinstance(exc, SystemExit) else exc
+            raise DataError(f"mesh={f}: meshio cannot read it ({why})") from None
         if "node_type" not in m.point_data:
             raise DataError(
                 f"mesh={f}: point data 'node_type' is missing (0 free, 1 clamped, 2 scripted "

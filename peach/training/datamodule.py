@@ -11,9 +11,9 @@ import torch
 from omegaconf import DictConfig
 
 from peach.data.dataset import EpisodeDataset, EpisodeSampler, TaskStore, collate, eval_episodes
-from peach.data.format import split_path
+from peach.data.format import SPLITS, split_path
 from peach.data.normalize import Stats, compute_stats
-from peach.errors import ConfigError
+from peach.errors import ConfigError, DataError
 from peach.interfaces import ModelSpec
 from peach.registry import SCENES
 
@@ -23,8 +23,18 @@ log = logging.getLogger("peach")
 def ensure_data(cfg: DictConfig) -> dict[str, Path]:
     """Paths of every split of the configured dataset, generating it when any is missing."""
     scene, preset = str(cfg.scene.name), str(cfg.preset.data)
-    splits = list(SCENES.get(scene)().preset(preset).tasks)  # unknown names list the choices
-    paths = {s: split_path(cfg.data_dir, scene, preset, s) for s in splits}
+    if scene not in SCENES:  # an imported dataset (peach-import): its files are all there is
+        paths = {s: split_path(cfg.data_dir, scene, preset, s) for s in SPLITS}
+        paths = {s: p for s, p in paths.items() if p.exists()}
+        if not paths:
+            raise DataError(
+                f"scene {scene!r} is not registered (registered: {', '.join(SCENES.names())}) "
+                f"and {Path(cfg.data_dir) / scene / preset} holds no split files: import own "
+                "simulations with peach-import (docs/own_data.md)"
+            )
+    else:
+        splits = list(SCENES.get(scene)().preset(preset).tasks)
+        paths = {s: split_path(cfg.data_dir, scene, preset, s) for s in splits}
     if not all(p.exists() for p in paths.values()):
         from peach.data.generate import generate
 

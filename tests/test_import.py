@@ -1,0 +1,171 @@
+"""peach-import: exported tiny Deforming Block trajectories come back as the same dataset,
+and a model trains on it under a scene name no plugin registers."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from conftest import run_cli
+
+from peach.cli import import_data
+from peach.data.dataset import TaskStore
+from peach.data.format import read_root_attrs
+from peach.data.importer import read_manifest
+from peach.errors import DataError
+from peach.export import write_vtu, write_xdmf
+from peach.sensing.point_to_mesh import object_surface, point_to_surface
+
+SPLITS = ("train", "val", "test")
+
+
+@pytest.fixture(scope="module")
+def exported(tiny_data, tmp_path_factory):
+    """Every tiny split exported as the user's own simulation output would be: VTU series
+    for even tasks, XDMF series for odd ones, with a manifest naming the parameters."""
+    src = tmp_path_factory.mktemp("own")
+    splits = {}
+    for split in SPLITS:
+        store = TaskStore(tiny_data / "deforming_block" / "tiny" / f"{split}.h5")
+        tasks = []
+        for i in range(store.n_tasks):
+            trajs = []
+            for j in range(store.n_traj(i)):
+                rec = store.traj(i, j)
+                args = (rec["mesh_pos"], rec["cells"], rec["node_type"])
+                if i % 2 == 0:
+                    write_vtu(src / split / f"t{i}_{j}", *args, name="frame")
+                    # each VTU frame holds the positions themselves
+                    trajs.append({"files": f"{split}/t{i}_{j}/frame_*.vtu", "displacement": None})
+                else:
+                    write_xdmf(src / split, *args, name=f"t{i}_{j}")
+                    trajs.append(f"{split}/t{i}_{j}.xdmf")
+            tasks.append({"params": store.params(i).tolist(), "trajectories": trajs})
+        splits[split] = tasks
+    attrs = read_root_attrs(tiny_data / "deforming_block" / "tiny" / "train.h5")
+    rec = TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5").traj(0, 0)
+    manifest = {
+        "name": "my_block",
+        "dim": 2,
+        "dt": float(attrs["dt"]),
+        "param_names": [str(n) for n in attrs["param_names"]],
+        "displacement": "displacement",  # an XDMF series: frame 0's points + this field
+        "sensing": {
+            "n_points": int(rec["pc_pos"].shape[1]),
+            "n_sdf_queries": int(rec["sdf_query"].shape[1]),
+            "cameras": [
+                {"position": [-2.0, 2.2], "look_at": [0.0, 0.7], "fov_deg": 70.0},
+                {"position": [2.0, 2.2], "look_at": [0.0, 0.7], "fov_deg": 70.0},
+            ],
+        },
+        "splits": splits,
+    }
+    (src / "dataset.yaml").write_text(yaml.safe_dump(manifest, sort_keys=False))
+    return src
+
+
+def _import(src, data, *extra):
+    return import_data.main([f"source={src}", f"data_dir={data}", "progress=false", *extra])
+
+
+def test_import_reproduces_the_mesh_content(tiny_data, exported, tmp_path):
+    assert _import(exported, tmp_path / "data") == 0
+    for split in SPLITS:
+        a = TaskStore(tiny_data / "deforming_block" / "tiny" / f"{split}.h5")
+        b = TaskStore(tmp_path / "data" / "my_block" / "imported" / f"{split}.h5")
+        assert b.attrs["scene"] == "my_block" and int(b.attrs["dim"]) == 2
+        assert float(b.attrs["dt"]) == float(a.attrs["dt"])
+        assert list(b.attrs["param_names"]) == list(a.attrs["param_names"])
+        assert b.n_tasks == a.n_tasks
+        for i in range(a.n_tasks):
+            np.testing.assert_array_equal(a.params(i), b.params(i))
+            for j in range(a.n_traj(i)):
+                ra, rb = a.traj(i, j), b.traj(i, j)
+                for k in ("cells", "node_type", "pc_frames"):
+                    np.testing.assert_array_equal(ra[k], rb[k])
+                # VTU frames are the positions themselves; XDMF ones frame 0 + displacement
+                tol = 0 if i % 2 == 0 else 1e-6
+                np.testing.assert_allclose(rb["mesh_pos"], ra["mesh_pos"], rtol=0, atol=tol)
+                for k in ("pc_pos", "pc_type", "sdf_query", "sdf_value"):
+                    assert rb[k].shape == ra[k].shape and rb[k].dtype == ra[k].dtype
+                # sensed afresh, the object's points lie on its true surface
+                surf = object_surface(ra["cells"], ra["node_type"], 2)
+                for f, t in enumerate(rb["pc_frames"]):
+                    pts = rb["pc_pos"][f][rb["pc_type"][f] == 0]
+                    assert point_to_surface(pts, ra["mesh_pos"][t], surf).max() < 1e-5
+    # an existing split file is never overwritten
+    before = (tmp_path / "data" / "my_block" / "imported" / "train.h5").stat().st_mtime_ns
+    assert _import(exported, tmp_path / "data") == 2
+    after = (tmp_path / "data" / "my_block" / "imported" / "train.h5").stat().st_mtime_ns
+    assert before == after
+
+
+def test_a_model_trains_on_an_imported_dataset(exported, tmp_path):
+    assert _import(exported, tmp_path / "data") == 0
+    run_cli(
+        "peach-train", "preset=tiny", "scene=imported", "scene.name=my_block", "scene.dim=2",
+        "preset.data=imported", f"data_dir={tmp_path / 'data'}",
+        f"hydra.run.dir={tmp_path / 'run'}", "logger=csv", "trainer.progress=false",
+    )  # fmt: skip
+    m = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert m["scene"] == "my_block" and all(np.isfinite(list(m["test"]["rollout_mse"].values())))
+
+
+def _manifest(tmp_path, **change):
+    m = {
+        "name": "mine",
+        "dim": 2,
+        "dt": 0.1,
+        "param_names": ["E"],
+        "splits": {s: [{"params": [1.0], "trajectories": ["x/*.vtu"]}] for s in SPLITS},
+    }
+    m.update(change)
+    (tmp_path / "x").mkdir(exist_ok=True)
+    (tmp_path / "x" / "a.vtu").touch()
+    (tmp_path / "dataset.yaml").write_text(yaml.safe_dump(m))
+    return tmp_path
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"dt": None}, "dt"),
+        ({"dim": 4}, "dim: expected 2 or 3"),
+        ({"name": "my block"}, "name: use letters"),
+        ({"splits": {"train": [{"params": [1.0, 2.0], "trajectories": ["x/*.vtu"]}]}},
+         r"splits.train\[0\].params: expected 1 values"),
+        ({"splits": {s: [{"params": [1.0], "trajectories": ["y/*.vtu"]}] for s in SPLITS}},
+         r"trajectories\[0\]: no file matches"),
+        ({"splits": {"train": [{"params": [1.0], "trajectories": ["x/*.vtu"]}]}},
+         "the 'val' split is missing"),
+        ({"splits": {s: [{"params": [1.0], "trajectories": [{"files": "x/*.vtu",
+          "node_type": {"fixed": [0]}}]}] for s in SPLITS}}, r"unknown type\(s\) \['fixed'\]"),
+    ],
+)  # fmt: skip
+def test_bad_manifests_are_refused_by_key(tmp_path, change, message):
+    src = _manifest(tmp_path, **change)
+    with pytest.raises(DataError, match=message) as err:
+        read_manifest(src)
+    assert "dataset.yaml" in str(err.value)
+
+
+def test_unreadable_mesh_names_the_trajectory(tmp_path):
+    src = _manifest(tmp_path)  # x/a.vtu is an empty file
+    with pytest.raises(
+        DataError, match=r"splits.\w+\[0\].trajectories\[0\].*meshio cannot read it \(not a .vtu"
+    ):
+        from peach.data.importer import import_dataset
+
+        import_dataset(src, tmp_path / "data", progress=False)
+    assert not list((tmp_path / "data").rglob("*.h5"))
+
+
+def test_unregistered_scene_without_data_is_named(tmp_path):
+    p = run_cli(
+        "peach-train", "preset=tiny", "scene=imported", "scene.name=nothing_here",
+        "scene.dim=2", "preset.data=imported", f"data_dir={tmp_path}",
+        f"hydra.run.dir={tmp_path / 'run'}", "logger=csv", check=False,
+    )  # fmt: skip
+    assert p.returncode != 0 and "peach-import" in p.stderr and "deforming_block" in p.stderr
