@@ -12,57 +12,26 @@ from conftest import run_cli
 
 from peach.cli import import_data
 from peach.data.dataset import TaskStore
-from peach.data.format import read_root_attrs
 from peach.data.importer import read_manifest
+from peach.data.series import export_series
 from peach.errors import DataError
-from peach.export import write_vtu, write_xdmf
 from peach.sensing.point_to_mesh import object_surface, point_to_surface
 
 SPLITS = ("train", "val", "test")
 
 
-@pytest.fixture(scope="module")
-def exported(tiny_data, tmp_path_factory):
-    """Every tiny split exported as the user's own simulation output would be: VTU series
-    for even tasks, XDMF series for odd ones, with a manifest naming the parameters."""
-    src = tmp_path_factory.mktemp("own")
-    splits = {}
-    for split in SPLITS:
-        store = TaskStore(tiny_data / "deforming_block" / "tiny" / f"{split}.h5")
-        tasks = []
-        for i in range(store.n_tasks):
-            trajs = []
-            for j in range(store.n_traj(i)):
-                rec = store.traj(i, j)
-                args = (rec["mesh_pos"], rec["cells"], rec["node_type"])
-                if i % 2 == 0:
-                    write_vtu(src / split / f"t{i}_{j}", *args, name="frame")
-                    # each VTU frame holds the positions themselves
-                    trajs.append({"files": f"{split}/t{i}_{j}/frame_*.vtu", "displacement": None})
-                else:
-                    write_xdmf(src / split, *args, name=f"t{i}_{j}")
-                    trajs.append(f"{split}/t{i}_{j}.xdmf")
-            tasks.append({"params": store.params(i).tolist(), "trajectories": trajs})
-        splits[split] = tasks
-    attrs = read_root_attrs(tiny_data / "deforming_block" / "tiny" / "train.h5")
-    rec = TaskStore(tiny_data / "deforming_block" / "tiny" / "train.h5").traj(0, 0)
-    manifest = {
-        "name": "my_block",
-        "dim": 2,
-        "dt": float(attrs["dt"]),
-        "param_names": [str(n) for n in attrs["param_names"]],
-        "displacement": "displacement",  # an XDMF series: frame 0's points + this field
-        "sensing": {
-            "n_points": int(rec["pc_pos"].shape[1]),
-            "n_sdf_queries": int(rec["sdf_query"].shape[1]),
-            "cameras": [
-                {"position": [-2.0, 2.2], "look_at": [0.0, 0.7], "fov_deg": 70.0},
-                {"position": [2.0, 2.2], "look_at": [0.0, 0.7], "fov_deg": 70.0},
-            ],
-        },
-        "splits": splits,
-    }
-    (src / "dataset.yaml").write_text(yaml.safe_dump(manifest, sort_keys=False))
+CAMERAS = [  # the Deforming Block's own two cameras
+    {"position": [-2.0, 2.2], "look_at": [0.0, 0.7], "fov_deg": 70.0, "n_rays": 2048},
+    {"position": [2.0, 2.2], "look_at": [0.0, 0.7], "fov_deg": 70.0, "n_rays": 2048},
+]
+
+
+@pytest.fixture(scope="module", params=["vtu", "xdmf"])
+def exported(request, tiny_data, tmp_path_factory):
+    """Every tiny split written out as own simulation output: a VTU file per frame, or one
+    XDMF series per trajectory, with the manifest naming the parameters."""
+    src = tmp_path_factory.mktemp(request.param)
+    export_series(tiny_data, "deforming_block", "tiny", src, request.param, "my_block", CAMERAS)
     return src
 
 
@@ -86,7 +55,7 @@ def test_import_reproduces_the_mesh_content(tiny_data, exported, tmp_path):
                 for k in ("cells", "node_type", "pc_frames"):
                     np.testing.assert_array_equal(ra[k], rb[k])
                 # VTU frames are the positions themselves; XDMF ones frame 0 + displacement
-                tol = 0 if i % 2 == 0 else 1e-6
+                tol = 0 if "vtu" in exported.name else 1e-6
                 np.testing.assert_allclose(rb["mesh_pos"], ra["mesh_pos"], rtol=0, atol=tol)
                 for k in ("pc_pos", "pc_type", "sdf_query", "sdf_value"):
                     assert rb[k].shape == ra[k].shape and rb[k].dtype == ra[k].dtype
@@ -103,6 +72,8 @@ def test_import_reproduces_the_mesh_content(tiny_data, exported, tmp_path):
 
 
 def test_a_model_trains_on_an_imported_dataset(exported, tmp_path):
+    if "xdmf" in exported.name:
+        pytest.skip("one format is enough to train on")
     assert _import(exported, tmp_path / "data") == 0
     run_cli(
         "peach-train", "preset=tiny", "scene=imported", "scene.name=my_block", "scene.dim=2",
