@@ -8,6 +8,8 @@ and run through ``peach.depth.process_recording`` under two conditions:
 
 - ``clean``: a perfect sensor (quantisation to 1 mm kept), the true extrinsics, no robot arm:
   what the pipeline's own steps (crop, voxels, outlier removal, FPS) cost;
+- ``stereo, given extrinsics``: the stereo sensor below with the true extrinsics (what the
+  sensor's noise costs alone);
 - ``stereo``: the stereo noise model (depth noise growing with z^2, grazing-angle and edge
   artefacts, holes), the extrinsics estimated from the ArUco board, the robot arm in view.
 
@@ -137,6 +139,7 @@ def main() -> None:
     rng = np.random.default_rng(args.seed)
     conditions = {
         "clean": (Rig(noise=DepthNoise.none(), arm=False), True),
+        "stereo, given extrinsics": (Rig(), True),
         "stereo": (Rig(), False),
     }
     runs = {c: [] for c in conditions}
@@ -180,8 +183,11 @@ def main() -> None:
     }
     text = json.dumps(result, indent=1)
     if args.json:
+        from pathlib import Path
+
         from peach.io import atomic_write_text
 
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(args.json, text)
     print(json.dumps(result["summary"], indent=1))
 
