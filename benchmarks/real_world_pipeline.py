@@ -107,6 +107,39 @@ def run_condition(rec, rig: Rig, diameter: float, rng, given_pose: bool) -> dict
     }
 
 
+def plane_steps(seeds: int = 5) -> dict:
+    """Mean distance (mm) of a noisy plane's points to the plane after each step: per pixel,
+    per voxel (after the outlier filter), after FPS to 1,024. The plane (z = 0, 0.3 m square)
+    is seen from 0.46 m, obliquely, by a 320 x 240 stereo sensor."""
+    import trimesh  # noqa: F401  (the renderer's ray engine)
+
+    from peach.depth import DepthCamera, look_at_pose
+    from peach.depth.outliers import radius_inliers
+    from peach.depth.render import render_rgbd
+    from peach.depth.voxel import voxel_downsample
+    from peach.sensing.fps import farthest_point_sample
+
+    cam = DepthCamera.from_fov(320, 240, 60.0)
+    pose = look_at_pose((0.0, -0.3, 0.35), (0.0, 0.0, 0.0))
+    v = np.array([[-0.15, -0.15, 0], [0.15, -0.15, 0], [0.15, 0.15, 0], [-0.15, 0.15, 0]])
+    f = np.array([[0, 1, 2], [0, 2, 3]])
+    out = {"pixels": [], "voxels": [], "fps": []}
+    for seed in range(seeds):
+        frame = render_rgbd(
+            v, f, np.zeros(2, int), lambda p, i: np.full((len(p), 3), 0.5), cam, pose,
+            DepthNoise(), np.random.default_rng(seed),
+        )  # fmt: skip
+        depth = np.where(frame.depth > 0, frame.depth * 1e-3, np.nan)
+        pts = cam.unproject(depth)[0] @ pose[:3, :3].T + pose[:3, 3]
+        pts = pts[np.all(np.abs(pts[:, :2]) <= 0.12, axis=1)]
+        out["pixels"].append(np.abs(pts[:, 2]).mean())
+        vox = voxel_downsample(pts, 0.005)[0]
+        vox = vox[radius_inliers(vox, 0.015, 20)]
+        out["voxels"].append(np.abs(vox[:, 2]).mean())
+        out["fps"].append(np.abs(vox[farthest_point_sample(vox, 1024), 2]).mean())
+    return {k: 1e3 * float(np.mean(x)) for k, x in out.items()}
+
+
 def _mean(rows, key):
     vals = [r[key] for r in rows if r[key] is not None]
     return float(np.mean(vals)) if vals else None
@@ -179,6 +212,7 @@ def main() -> None:
             "chamfer_to_reobservation_mm": float(np.mean(truth, axis=0)[1]),
         },
         "summary": {c: summarise(rs) for c, rs in runs.items()},
+        "plane_steps_mm": plane_steps(),
         "runs": runs,
     }
     text = json.dumps(result, indent=1)

@@ -42,7 +42,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def build(args) -> tuple:
+def build(args, workload=None) -> tuple:
+    """The module, its workload (``workload`` when given: one generated trajectory serves
+    every method of a scene), the preset's sizes and the training batch size."""
     import torch
     from hydra import compose, initialize_config_dir
     from omegaconf import OmegaConf
@@ -71,7 +73,9 @@ def build(args) -> tuple:
         module = peach.load(args.checkpoint).module
         w = scene_workload(args.scene, args.size, module.spec.latent_dim, args.fem_trajectories)
     else:
-        w = scene_workload(args.scene, args.size, int(cfg.sizes.latent_dim), args.fem_trajectories)
+        w = workload or scene_workload(
+            args.scene, args.size, int(cfg.sizes.latent_dim), args.fem_trajectories
+        )
         module = PeachModule(
             model_cfg=model_config(cfg),
             spec=w.spec.__dict__,

@@ -9,10 +9,10 @@ with point clouds and SDF targets sensed as for the built-in scenes. Train on it
 
 from __future__ import annotations
 
-import json
 import sys
 
-from peach.errors import ConfigError, PeachError
+from peach.cli._options import check_bool, parse_options, run_main
+from peach.errors import ConfigError
 
 PROG = "peach-import"
 OPTIONS = {"source": None, "data_dir": None, "preset": "imported", "seed": "0", "progress": "true"}
@@ -20,46 +20,30 @@ REQUIRED = ("source", "data_dir")
 
 
 def parse_args(argv: list[str]) -> dict[str, str | None]:
-    opts = dict(OPTIONS)
-    for a in argv:
-        if a in ("-h", "--help"):
-            print(__doc__)
-            sys.exit(0)
-        if "=" not in a:
-            raise ConfigError(f"expected key=value, got {a!r} (options: {', '.join(OPTIONS)})")
-        k, v = a.split("=", 1)
-        if k not in OPTIONS:
-            raise ConfigError(f"unknown option {k!r}; options: {', '.join(OPTIONS)}")
-        opts[k] = v
-    missing = [k for k in REQUIRED if not opts[k]]
-    if missing:
-        raise ConfigError(f"missing {', '.join(f'{k}=' for k in missing)}")
+    opts = parse_options(argv, OPTIONS, REQUIRED, __doc__)
     if not opts["seed"].isdigit():
         raise ConfigError(f"seed={opts['seed']}: expected a non-negative integer")
     if not opts["preset"].replace("_", "").isalnum():
         raise ConfigError(f"preset={opts['preset']}: use letters, digits and '_' only")
-    if opts["progress"] not in ("true", "false"):
-        raise ConfigError(f"progress={opts['progress']}: expected true or false")
+    check_bool(opts, "progress")
     return opts
 
 
-def main(argv: list[str] | None = None) -> int:
-    try:
-        opts = parse_args(sys.argv[1:] if argv is None else argv)
-        from peach.data.importer import import_dataset
+def run(opts: dict) -> dict:
+    from peach.data.importer import import_dataset
 
-        paths = import_dataset(
-            opts["source"],
-            opts["data_dir"],
-            preset=opts["preset"],
-            seed=int(opts["seed"]),
-            progress=opts["progress"] == "true",
-        )
-    except PeachError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 2
-    print(json.dumps({split: str(p) for split, p in paths.items()}, indent=2))
-    return 0
+    paths = import_dataset(
+        opts["source"],
+        opts["data_dir"],
+        preset=opts["preset"],
+        seed=int(opts["seed"]),
+        progress=opts["progress"] == "true",
+    )
+    return {split: str(p) for split, p in paths.items()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    return run_main(PROG, lambda: run(parse_args(sys.argv[1:] if argv is None else argv)))
 
 
 if __name__ == "__main__":

@@ -14,13 +14,13 @@ reads: the paper's real-world preprocessing, one cloud of ``n_points`` per frame
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from peach.errors import ConfigError, PeachError
+from peach.cli._options import check_bool, parse_options, run_main
+from peach.errors import ConfigError
 
 PROG = "peach-observe"
 OPTIONS = {
@@ -36,20 +36,7 @@ REQUIRED = ("recording", "out")
 
 
 def parse_args(argv: list[str]) -> dict[str, str | None]:
-    opts = dict(OPTIONS)
-    for a in argv:
-        if a in ("-h", "--help"):
-            print(__doc__)
-            sys.exit(0)
-        if "=" not in a:
-            raise ConfigError(f"expected key=value, got {a!r} (options: {', '.join(OPTIONS)})")
-        k, v = a.split("=", 1)
-        if k not in OPTIONS:
-            raise ConfigError(f"unknown option {k!r}; options: {', '.join(OPTIONS)}")
-        opts[k] = v
-    missing = [k for k in REQUIRED if not opts[k]]
-    if missing:
-        raise ConfigError(f"missing {', '.join(f'{k}=' for k in missing)}")
+    opts = parse_options(argv, OPTIONS, REQUIRED, __doc__)
     if not opts["out"].endswith(".npz"):
         raise ConfigError(f"out={opts['out']}: expected a .npz file name")
     if not opts["n_points"].isdigit() or int(opts["n_points"]) < 1:
@@ -63,8 +50,7 @@ def parse_args(argv: list[str]) -> dict[str, str | None]:
             raise ConfigError(f"{k}={opts[k]}: expected a positive length in metres")
     if opts["extrinsics"] not in ("auto", "board", "given"):
         raise ConfigError(f"extrinsics={opts['extrinsics']}: expected auto, board or given")
-    if opts["progress"] not in ("true", "false"):
-        raise ConfigError(f"progress={opts['progress']}: expected true or false")
+    check_bool(opts, "progress")
     return opts
 
 
@@ -101,14 +87,7 @@ def run(opts: dict) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    try:
-        opts = parse_args(sys.argv[1:] if argv is None else argv)
-        summary = run(opts)
-    except PeachError as exc:
-        print(f"{PROG}: error: {exc}", file=sys.stderr)
-        return 2
-    print(json.dumps(summary, indent=2))
-    return 0
+    return run_main(PROG, lambda: run(parse_args(sys.argv[1:] if argv is None else argv)))
 
 
 if __name__ == "__main__":

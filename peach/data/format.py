@@ -44,6 +44,32 @@ def traj_name(j: int) -> str:
     return f"traj_{j:02d}"
 
 
+def root_attrs(
+    scene: str,
+    dim: int,
+    dt: float,
+    param_names,
+    seed: int,
+    generator: str,
+    preset: str,
+    n_tasks: int,
+    trajectories_per_task: int,
+) -> dict[str, Any]:
+    """The root attributes of a split file, typed as the format stores them."""
+    return {
+        "format_version": FORMAT_VERSION,
+        "scene": scene,
+        "dim": dim,
+        "dt": dt,
+        "param_names": np.array(list(param_names), dtype=h5py.string_dtype()),
+        "seed": seed,
+        "generator": generator,
+        "preset": preset,
+        "n_tasks": n_tasks,
+        "trajectories_per_task": trajectories_per_task,
+    }
+
+
 def check_trajectory(record: dict[str, np.ndarray], dim: int, where: str) -> None:
     """Raise DataError naming ``where`` and the field when a record breaks the format."""
     for name, (dtype, ndim) in (TRAJ_FIELDS | OPTIONAL_TRAJ_FIELDS).items():

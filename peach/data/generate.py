@@ -32,6 +32,7 @@ from peach.data.format import (
     SPLITS,
     check_file,
     check_trajectory,
+    root_attrs,
     split_path,
     task_name,
     traj_name,
@@ -199,16 +200,17 @@ def _write_split(
 ) -> None:
     with h5py.File(tmp, "w") as f:
         f.attrs.update(
-            format_version=FORMAT_VERSION,
-            scene=scene.name,
-            dim=scene.dim,
-            dt=scene.dt,
-            param_names=np.array(scene.param_names, dtype=h5py.string_dtype()),
-            seed=seed,
-            generator=f"peach-{peach.__version__}/{scene.name}-{scene.version}",
-            preset=preset_name,
-            n_tasks=preset.tasks[split],
-            trajectories_per_task=preset.trajectories_per_task,
+            root_attrs(
+                scene.name,
+                scene.dim,
+                scene.dt,
+                scene.param_names,
+                seed,
+                f"peach-{peach.__version__}/{scene.name}-{scene.version}",
+                preset_name,
+                preset.tasks[split],
+                preset.trajectories_per_task,
+            )
         )
         for i in range(preset.tasks[split]):
             g = f.create_group(task_name(i))

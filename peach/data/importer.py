@@ -14,7 +14,7 @@ import h5py
 import numpy as np
 
 import peach
-from peach.data.format import FORMAT_VERSION, check_trajectory, split_path, task_name, traj_name
+from peach.data.format import check_trajectory, root_attrs, split_path, task_name, traj_name
 from peach.data.generate import prepare_data_dir, traj_rng
 from peach.errors import DataError
 from peach.fem.mesh import boundary_edges
@@ -312,16 +312,17 @@ def import_dataset(
 def _write(tmp, spec, split, tasks, preset, seed, box, cameras, bar) -> None:
     with h5py.File(tmp, "w") as f:
         f.attrs.update(
-            format_version=FORMAT_VERSION,
-            scene=spec.name,
-            dim=spec.dim,
-            dt=spec.dt,
-            param_names=np.array(spec.param_names, dtype=h5py.string_dtype()),
-            seed=seed,
-            generator=f"peach-{peach.__version__}/import",
-            preset=preset,
-            n_tasks=len(tasks),
-            trajectories_per_task=min(len(t) for _, t in tasks),
+            root_attrs(
+                spec.name,
+                spec.dim,
+                spec.dt,
+                spec.param_names,
+                seed,
+                f"peach-{peach.__version__}/import",
+                preset,
+                len(tasks),
+                min(len(t) for _, t in tasks),
+            )
         )
         for i, (params, trajs) in enumerate(tasks):
             g = f.create_group(task_name(i))
