@@ -129,3 +129,15 @@ def test_paper_size_simulator_has_the_papers_parameter_count():
     spec = ModelSpec(dim=3, n_params=2, n_frames=50, n_observed=25, n_points=512, latent_dim=128)
     sim = MangoSimulator(spec, cfg.sizes.latent_dim, **hp)
     assert round(sum(p.numel() for p in sim.parameters()) / 1e6, 2) == 3.01
+
+
+@pytest.mark.parametrize("experiment", ["main_results", "sizing", "ood"])
+def test_experiments_take_a_launcher_from_the_command_line(experiment):
+    """An experiment runs locally with joblib, and a launcher named on the command line
+    (SLURM through submitit) replaces it whole instead of clashing with its settings."""
+    p = run_cli(
+        "peach-train", f"experiment={experiment}", "hydra/launcher=submitit_slurm", "--cfg", "hydra"
+    )
+    assert "SlurmLauncher" in p.stdout and "JoblibLauncher" not in p.stdout
+    p = run_cli("peach-train", f"experiment={experiment}", "--cfg", "hydra")
+    assert "JoblibLauncher" in p.stdout and "n_jobs: ${jobs}" in p.stdout

@@ -1,11 +1,9 @@
 # @package _global_
 # PEACH with and without point-cloud augmentation.   peach-train -m experiment=ablation_augment
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: peach_local
 experiment_name: ablation_augment
 hydra:
-  launcher:
-    n_jobs: ${jobs}
   sweeper:
     params:
       method: peach

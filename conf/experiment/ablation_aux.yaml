@@ -1,11 +1,9 @@
 # @package _global_
 # PEACH with each auxiliary-loss setting.   peach-train -m experiment=ablation_aux
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: peach_local
 experiment_name: ablation_aux
 hydra:
-  launcher:
-    n_jobs: ${jobs}
   sweeper:
     params:
       method: peach

@@ -2,11 +2,9 @@
 # Every method x scene x seed (paper: 4 seeds).   peach-train -m experiment=main_results [jobs=2]
 # One scene: peach-train -m experiment=main_results scene=deforming_block
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: peach_local
 experiment_name: main_results
 hydra:
-  launcher:
-    n_jobs: ${jobs}
   sweeper:
     params:
       scene: deforming_block,sheet_deformation,bending_beam,trampoline

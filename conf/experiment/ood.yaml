@@ -2,11 +2,9 @@
 # Deforming Block OOD split: train on the middle of the Poisson range, test on the tails.
 #   peach-train -m experiment=ood
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: peach_local
 experiment_name: ood
 hydra:
-  launcher:
-    n_jobs: ${jobs}
   sweeper:
     params:
       scene: deforming_block

@@ -1,11 +1,9 @@
 # @package _global_
 # PEACH (and its MaNGO simulator) at four model sizes.   peach-train -m experiment=sizing
 defaults:
-  - override /hydra/launcher: joblib
+  - override /hydra/launcher: peach_local
 experiment_name: sizing
 hydra:
-  launcher:
-    n_jobs: ${jobs}
   sweeper:
     params:
       method: peach
