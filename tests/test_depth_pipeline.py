@@ -224,3 +224,38 @@ def test_observe_options_are_checked(tmp_path):
     args = [f"recording={tmp_path / 'r.npz'}", f"out={tmp_path / 'c.npz'}", "extrinsics=given"]
     assert observe.main(args) == 2
     assert not (tmp_path / "c.npz").exists()
+
+
+def test_recorded_depth_drives_a_trained_model(tmp_path):
+    """The whole real-world path on a tiny Trampoline model: a rendered RGB-D recording of
+    a test trajectory -> peach-observe -> peach-simulate with that context."""
+    import json
+
+    from conftest import run_cli
+
+    from peach.data.dataset import TaskStore
+    from peach_plugins.scenes.trampoline.rgbd import Rig, render_record
+
+    data = tmp_path / "data"
+    run_cli("peach-data", "scene=trampoline", "preset=tiny", f"data_dir={data}", "progress=false")
+    run = tmp_path / "run"
+    run_cli(
+        "peach-train", "scene=trampoline", "preset=tiny", f"data_dir={data}", "logger=csv",
+        "trainer.progress=false", f"hydra.run.dir={run}",
+    )  # fmt: skip
+    test = data / "trampoline" / "tiny" / "test.h5"
+    store = TaskStore(test)
+    fields, _ = render_record(store.traj(0, 0), Rig(), np.random.default_rng(0))
+    write_recording(tmp_path / "rec.npz", **fields, ball_diameter=float(store.params(0)[4]))
+    n = store.traj(0, 0)["pc_pos"].shape[1]  # the model's cloud size
+    ctx = tmp_path / "ctx"
+    assert observe.main([f"recording={tmp_path / 'rec.npz'}", f"out={ctx / 'rec0.npz'}",
+                         f"n_points={n}", "progress=false"]) == 0  # fmt: skip
+    p = run_cli(
+        "peach-simulate", f"checkpoint={run / 'checkpoints' / 'best.ckpt'}", f"context={ctx}",
+        f"mesh={test}", "mesh_traj=1", "format=vtu", f"out={tmp_path / 'sim'}", "progress=false",
+    )  # fmt: skip
+    summary = json.loads(p.stdout)
+    assert np.isfinite(summary["rollout_mse_world"])
+    pred = np.load(tmp_path / "sim" / "predictions.npz")["task0_traj1_pred"]
+    assert pred.shape == store.traj(0, 1)["mesh_pos"].shape and np.isfinite(pred).all()
