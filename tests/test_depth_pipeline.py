@@ -97,9 +97,11 @@ def test_colour_smoothing_relabels_stray_points():
     rgb[100:103] = [0.8, 0.1, 0.1]  # red speckle on the sheet
     label = colour_labels(pts, rgb)
     np.testing.assert_array_equal(label, np.r_[np.ones(60, bool), np.zeros(200, bool)])
-    centre, rms = fit_sphere_centre(
-        CENTRE + RADIUS * trimesh.creation.icosphere(2).vertices[:80], RADIUS
-    )
+    # a camera sees the near cap only: the fit must find the centre behind it
+    eye = np.array([0.0, -0.3, 0.35])
+    v = trimesh.creation.icosphere(3).vertices
+    cap = CENTRE + RADIUS * v[v @ (eye - CENTRE) / np.linalg.norm(eye - CENTRE) > 0.5]
+    centre, rms = fit_sphere_centre(cap, RADIUS, viewpoint=eye)
     assert np.linalg.norm(centre - CENTRE) < 1e-6 and rms < 1e-6
 
 
@@ -123,17 +125,19 @@ def trampoline_recording(tmp_path_factory):
 
 
 def test_board_gives_the_camera_pose(trampoline_recording):
+    pytest.importorskip("cv2")  # the extra peach[real]
     from peach.depth.markers import MarkerBoard, estimate_pose
 
     _, fields, rig, _ = trampoline_recording
     pose, info = estimate_pose(fields["rgb"][0], rig.camera, MarkerBoard())
     assert info["markers"] == [0, 1, 2, 3] and info["inliers"] == 16
     cos = (np.trace(pose[:3, :3].T @ rig.pose[:3, :3]) - 1) / 2
-    assert np.degrees(np.arccos(min(cos, 1.0))) < 0.5
-    assert np.linalg.norm(pose[:3, 3] - rig.pose[:3, 3]) < 5e-3
+    assert np.degrees(np.arccos(min(cos, 1.0))) < 0.2
+    assert np.linalg.norm(pose[:3, 3] - rig.pose[:3, 3]) < 2e-3
 
 
 def test_observe_writes_a_context_simulate_reads(trampoline_recording, tmp_path, capsys):
+    pytest.importorskip("cv2")
     from peach.cli.simulate import read_contexts
 
     path, fields, _, rec = trampoline_recording
@@ -167,6 +171,7 @@ def test_folder_of_pngs_reads_as_the_npz(trampoline_recording, tmp_path):
     meta = {"fx": c.fx, "fy": c.fy, "cx": c.cx, "cy": c.cy, "frames": [0, 2]}
     (tmp_path / "camera.yaml").write_text(yaml.safe_dump(meta))
     a, b = read_recording(path), read_recording(tmp_path)
+    np.testing.assert_array_equal(a.frames, b.frames)
     np.testing.assert_array_equal(a.depth, b.depth)
     np.testing.assert_array_equal(a.rgb, b.rgb)
     assert a.camera == b.camera
@@ -199,7 +204,32 @@ def test_bad_recordings_are_refused_by_name(tmp_path, change, message):
     assert "bad.npz" in str(err.value)
 
 
+def test_other_recording_mistakes_are_named(tmp_path):
+    np.save(tmp_path / "one.npy", np.zeros(3))
+    (tmp_path / "one.npy").rename(tmp_path / "one.npz")
+    with pytest.raises(DataError, match="one.npz: a single array"):
+        read_recording(tmp_path / "one.npz")
+    depth = np.full((2, 4, 5), 0.5, np.float32)  # metres, but a scale given as for mm units
+    np.savez(tmp_path / "f.npz", **_fields(depth=depth), depth_scale=0.001)
+    with pytest.raises(DataError, match="float depth is read in metres"):
+        read_recording(tmp_path / "f.npz")
+    (tmp_path / "cam").mkdir()
+    (tmp_path / "cam" / "camera.yaml").write_text("- just\n- a list\n")
+    with pytest.raises(DataError, match="camera.yaml: expected a mapping"):
+        read_recording(tmp_path / "cam")
+
+
+def test_a_cloud_above_the_sheet_is_refused_not_emptied():
+    """Everything above max_object_height and no ball (a board plane far from the sheet's)."""
+    depth, rgb = _plane_and_ball(DepthNoise.none())
+    lifted = POSE.copy()
+    lifted[2, 3] += 0.05  # the scene frame 5 cm too low: the plane seems 5 cm up
+    with pytest.raises(DataError, match="no point left at or below max_object_height"):
+        process_frame(depth, rgb, CAMERA, lifted, replace(CFG, ball_diameter=None))
+
+
 def test_missing_camera_yaml_and_unseen_board_are_named(tmp_path, monkeypatch):
+    pytest.importorskip("cv2")
     with pytest.raises(DataError, match="missing camera.yaml"):
         read_recording(tmp_path)
     from peach.depth.pipeline import process_recording
@@ -207,6 +237,7 @@ def test_missing_camera_yaml_and_unseen_board_are_named(tmp_path, monkeypatch):
     rec = from_arrays(_fields(), "dark.npz")
     with pytest.raises(DataError, match="dark.npz, frame 0: found 0 of the board's markers"):
         process_recording(rec, PipelineConfig())
+    pytest.importorskip("cv2")
     monkeypatch.setitem(sys.modules, "cv2", None)  # OpenCV not installed
     with pytest.raises(DataError, match=r"peach\[real\]"):
         process_recording(rec, PipelineConfig())
@@ -223,12 +254,16 @@ def test_observe_options_are_checked(tmp_path):
     np.savez(tmp_path / "r.npz", **_fields())
     args = [f"recording={tmp_path / 'r.npz'}", f"out={tmp_path / 'c.npz'}", "extrinsics=given"]
     assert observe.main(args) == 2
+    args = [f"recording={tmp_path / 'r.npz'}", f"out={tmp_path / 'c.npz'}"]  # no ball size
+    with pytest.raises(ConfigError, match="pass ball_diameter=<metres>, or ball_diameter=none"):
+        observe.run(observe.parse_args(args))
     assert not (tmp_path / "c.npz").exists()
 
 
 def test_recorded_depth_drives_a_trained_model(tmp_path):
     """The whole real-world path on a tiny Trampoline model: a rendered RGB-D recording of
     a test trajectory -> peach-observe -> peach-simulate with that context."""
+    pytest.importorskip("cv2")
     import json
 
     from conftest import run_cli
@@ -257,5 +292,13 @@ def test_recorded_depth_drives_a_trained_model(tmp_path):
     )  # fmt: skip
     summary = json.loads(p.stdout)
     assert np.isfinite(summary["rollout_mse_world"])
+    from peach.sensing.point_to_mesh import object_surface, point_to_surface
+
+    rec, got = store.traj(0, 0), np.load(ctx / "rec0.npz")
+    np.testing.assert_array_equal(got["pc_frames"], rec["pc_frames"])
+    surface = object_surface(rec["cells"], rec["node_type"], 3)
+    for k, t in enumerate(rec["pc_frames"]):  # the context is the trajectory's sheet
+        sheet = got["pc_pos"][k][got["pc_type"][k] == 0]
+        assert point_to_surface(sheet, rec["mesh_pos"][t], surface).mean() < 5e-3
     pred = np.load(tmp_path / "sim" / "predictions.npz")["task0_traj1_pred"]
     assert pred.shape == store.traj(0, 1)["mesh_pos"].shape and np.isfinite(pred).all()

@@ -102,7 +102,14 @@ def _manifest(tmp_path, **change):
 @pytest.mark.parametrize(
     ("change", "message"),
     [
-        ({"dt": None}, "dt"),
+        ({"dt": None}, "dt: expected seconds > 0"),
+        ({"dt": "soon"}, "dt: expected seconds > 0, got 'soon'"),
+        ({"splits": [1, 2]}, "splits: expected a mapping"),
+        ({"splits": {s: [[1.0]] for s in SPLITS}}, r"splits.\w+\[0\]: expected a mapping"),
+        ({"sensing": {"sdf_box": [[0, 0], [1]]}}, "sensing.sdf_box: expected"),
+        ({"sensing": {"n_points": "many"}}, "sensing.n_points: expected a positive integer"),
+        ({"sensing": {"cameras": [{"position": [0, 1], "look_at": [0, 1]}]}},
+         "sensing.cameras: camera position and look_at coincide"),
         ({"dim": 4}, "dim: expected 2 or 3"),
         ({"name": "my block"}, "name: use letters"),
         ({"splits": {"train": [{"params": [1.0, 2.0], "trajectories": ["x/*.vtu"]}]}},
@@ -120,6 +127,40 @@ def test_bad_manifests_are_refused_by_key(tmp_path, change, message):
     with pytest.raises(DataError, match=message) as err:
         read_manifest(src)
     assert "dataset.yaml" in str(err.value)
+
+
+def test_a_missing_key_is_named(tmp_path):
+    src = _manifest(tmp_path)
+    text = (src / "dataset.yaml").read_text().replace("dt: 0.1\n", "")
+    (src / "dataset.yaml").write_text(text)
+    with pytest.raises(DataError, match="missing key 'dt'"):
+        read_manifest(src)
+
+
+def test_numeric_strings_are_numbers(tmp_path):
+    """YAML 1.1 reads 1e-3 as a string; the manifest takes it as the number it means."""
+    src = _manifest(tmp_path, dt="1e-3")
+    assert read_manifest(src).dt == 1e-3
+
+
+def test_a_bad_trajectory_in_a_later_split_leaves_no_split_file(exported, tmp_path):
+    import yaml
+
+    if "xdmf" in exported.name:
+        pytest.skip("one format is enough")
+    m = yaml.safe_load((exported / "dataset.yaml").read_text())
+    bad = m["splits"]["test"][0]["trajectories"][0]
+    (exported / "test" / "broken.vtu").write_text("not a mesh")
+    m["splits"]["test"][0]["trajectories"][0] = {"files": "test/broken.vtu", "displacement": None}
+    m["sensing"]["sdf_box"] = [[-2.0, -1.0], [2.0, 3.0]]  # no bounds pass reads ahead
+    src = tmp_path / "src"
+    src.mkdir()
+    (src / "dataset.yaml").write_text(yaml.safe_dump(m))
+    for split in ("train", "val", "test"):
+        (src / split).symlink_to(exported / split)
+    assert bad
+    assert _import(src, tmp_path / "data") == 2
+    assert not list((tmp_path / "data").rglob("*.h5*"))
 
 
 def test_unreadable_mesh_names_the_trajectory(tmp_path):

@@ -67,6 +67,11 @@ def run(opts: dict) -> dict:
     elif opts["extrinsics"] == "given" and rec.extrinsics is None:
         raise ConfigError(f"extrinsics=given: {rec.source} has no extrinsics field")
     ball = opts["ball_diameter"]
+    if ball is None and rec.ball_diameter is None:
+        raise ConfigError(
+            f"{rec.source} gives no ball_diameter: pass ball_diameter=<metres>, or "
+            "ball_diameter=none for a scene without a ball"
+        )
     diameter = rec.ball_diameter if ball is None else None if ball == "none" else float(ball)
     n = int(opts["n_points"])
     cfg = PipelineConfig(voxel=float(opts["voxel"]), n_points=n, n_intermediate=max(2 * n, 2048))

@@ -49,6 +49,52 @@ def _fail(where: str, msg: str) -> DataError:
     return DataError(f"{where}: {msg}")
 
 
+def _number(value) -> float | None:
+    """A float from a YAML number or numeric string (YAML 1.1 reads ``1e-3`` as a string)."""
+    if isinstance(value, bool):
+        return None
+    try:
+        return float(value)
+    except (TypeError, ValueError):
+        return None
+
+
+def _sensing(value, dim: int, where: str) -> dict:
+    """The manifest's ``sensing:`` block, checked: sizes, SDF box, cameras."""
+    s = dict(value or {}) if isinstance(value, dict | None) else None
+    if s is None:
+        raise _fail(f"{where}: sensing", "expected a mapping")
+    for key in ("n_points", "n_sdf_queries"):
+        if key in s and not (isinstance(s[key], int) and s[key] > 0):
+            raise _fail(f"{where}: sensing.{key}", f"expected a positive integer, got {s[key]!r}")
+    if "near_sigma" in s and not (_number(s["near_sigma"]) or 0) > 0:
+        raise _fail(f"{where}: sensing.near_sigma", f"expected metres > 0, got {s['near_sigma']!r}")
+    if "sdf_box" in s:
+        try:
+            box = np.asarray(s["sdf_box"], dtype=np.float64)
+        except (TypeError, ValueError):
+            box = None
+        if box is None or box.shape != (2, dim) or not (box[0] < box[1]).all():
+            raise _fail(
+                f"{where}: sensing.sdf_box",
+                f"expected [[min x.. ], [max x..]] of {dim} values each, min < max",
+            )
+    cams = s.get("cameras")
+    if cams is not None:
+        if not isinstance(cams, list) or not all(isinstance(c, dict) for c in cams):
+            raise _fail(f"{where}: sensing.cameras", "expected a list of camera mappings")
+        cls = Camera3D if dim == 3 else Camera2D
+        try:
+            built = [cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in c.items()})
+                     for c in cams]  # fmt: skip
+            for c in built:
+                c.rays()  # refuses a bad field of view, size or direction
+        except (TypeError, ValueError) as exc:
+            raise _fail(f"{where}: sensing.cameras", f"{exc} ({cls.__name__} fields)") from None
+        s["cameras"] = built
+    return s
+
+
 def _indices(value, where: str) -> list[int]:
     """Node indices from a list of integers and "a-b" ranges (inclusive)."""
     out: list[int] = []
@@ -86,25 +132,34 @@ def read_manifest(path: str | Path) -> ImportSpec:
         raise _fail(f"{path}: name", f"use letters, digits and '_' only, got {name!r}")
     if m["dim"] not in (2, 3):
         raise _fail(f"{path}: dim", f"expected 2 or 3, got {m['dim']!r}")
-    if not isinstance(m["dt"], int | float) or not m["dt"] > 0:
+    dt = _number(m["dt"])
+    if dt is None or not dt > 0:
         raise _fail(f"{path}: dt", f"expected seconds > 0, got {m['dt']!r}")
     if not isinstance(m["param_names"], list):
         raise _fail(f"{path}: param_names", "expected a list of names")
     names = [str(n) for n in m["param_names"]]
     base = path.parent
     tasks: dict = {}
-    for split, entries in (m["splits"] or {}).items():
+    if not isinstance(m["splits"], dict):
+        raise _fail(f"{path}: splits", "expected a mapping of split name -> list of tasks")
+    for split, entries in m["splits"].items():
         if split not in SPLITS:
             raise _fail(f"{path}: splits", f"unknown split {split!r}; expected {SPLITS}")
         tasks[split] = []
+        if not isinstance(entries, list | None):
+            raise _fail(f"{path}: splits.{split}", "expected a list of tasks")
         for i, task in enumerate(entries or []):
             where = f"{path}: splits.{split}[{i}]"
+            if not isinstance(task, dict):
+                raise _fail(where, "expected a mapping with params and trajectories")
             params = np.asarray(task.get("params", []), dtype=np.float64)
             if params.shape != (len(names),):
                 raise _fail(f"{where}.params", f"expected {len(names)} values ({names})")
             trajs = []
             for j, entry in enumerate(task.get("trajectories") or []):
                 w = f"{where}.trajectories[{j}]"
+                if not isinstance(entry, str | dict):
+                    raise _fail(w, "expected a file pattern or a mapping with files")
                 entry = {"files": entry} if isinstance(entry, str) else dict(entry)
                 pattern = str(base / str(entry.get("files", "")))
                 files = sorted(Path(p) for p in glob.glob(pattern))
@@ -128,7 +183,8 @@ def read_manifest(path: str | Path) -> ImportSpec:
     if not (tasks.get("test") or tasks.get("test_ood")):
         raise _fail(f"{path}: splits", "needs a 'test' (or 'test_ood') split")
     return ImportSpec(
-        name, int(m["dim"]), float(m["dt"]), names, tasks, dict(m.get("sensing") or {}), base,
+        name, int(m["dim"]), dt, names, tasks, _sensing(m.get("sensing"), int(m["dim"]), str(path)),
+        base,
     )  # fmt: skip
 
 
@@ -189,7 +245,12 @@ def read_series(traj: Trajectory, dim: int) -> dict[str, np.ndarray]:
     N = pos.shape[1]
     pd0 = frames[0][1]
     if "node_type" in pd0:
-        node_type = np.asarray(pd0["node_type"]).astype(np.int8).reshape(N)
+        node_type = np.asarray(pd0["node_type"]).reshape(-1)
+        if node_type.shape != (N,):
+            raise _fail(
+                traj.where, f"point data node_type has {node_type.size} values for {N} nodes"
+            )
+        node_type = node_type.astype(np.int8)
     elif traj.node_type:
         node_type = np.zeros(N, np.int8)
     else:
@@ -205,32 +266,29 @@ def read_series(traj: Trajectory, dim: int) -> dict[str, np.ndarray]:
         "node_type": node_type,
     }
     if "node_load" in pd0:
+        lacking = [k for k, (_, pd) in enumerate(frames) if "node_load" not in pd]
+        if lacking:
+            raise _fail(traj.where, f"frame(s) {lacking} lack the node_load field frame 0 has")
         load = np.stack([np.asarray(pd["node_load"], np.float64)[:, :dim] for _, pd in frames])
         rec["node_load"] = load.astype(np.float32)
     return rec
 
 
-def _bodies(rec: dict, dim: int) -> tuple[list[tuple[np.ndarray, int]], np.ndarray]:
+def _bodies(rec: dict, dim: int, where: str) -> tuple[list[tuple[np.ndarray, int]], np.ndarray]:
     """Surfaces to sense: the deformable object (label 0) and the colliders (label 1), as
     triangles (3D) or boundary edges (2D); and the object's surface for the SDF."""
     cells, own = rec["cells"], np.isin(rec["node_type"], DEFORMABLE_TYPES)
     obj, other = cells[own[cells].all(1)], cells[~own[cells].any(1)]
     if len(obj) == 0:
-        raise DataError("the mesh has no cell of free or clamped nodes (types 0, 1)")
+        raise DataError(f"{where}: the mesh has no cell of free or clamped nodes (types 0, 1)")
     surf = (lambda c: c) if dim == 3 else boundary_edges
     bodies = [(surf(obj), 0)] + ([(surf(other), 1)] if len(other) else [])
     return bodies, surf(obj)
 
 
-def _cameras(sensing: dict, dim: int, lo: np.ndarray, hi: np.ndarray, where: str) -> list:
-    given = sensing.get("cameras")
-    cls = Camera3D if dim == 3 else Camera2D
-    if given:
-        try:
-            return [cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in c.items()})
-                    for c in given]  # fmt: skip
-        except TypeError as exc:
-            raise _fail(f"{where}: sensing.cameras", str(exc)) from None
+def _cameras(sensing: dict, dim: int, lo: np.ndarray, hi: np.ndarray) -> list:
+    if sensing.get("cameras"):
+        return sensing["cameras"]  # built and checked by read_manifest
     centre, extent = 0.5 * (lo + hi), float(np.max(hi - lo))
     if dim == 3:  # one oblique camera from the front, above
         eye = centre + 1.5 * extent * np.array([0.0, -1.0, 1.0]) / np.sqrt(2.0)
@@ -239,9 +297,11 @@ def _cameras(sensing: dict, dim: int, lo: np.ndarray, hi: np.ndarray, where: str
     return [Camera2D(tuple(eye), tuple(centre), fov_deg=90.0, n_rays=2048)]
 
 
-def sense(rec: dict, spec: ImportSpec, box, cameras, rng: np.random.Generator) -> dict:
+def sense(
+    rec: dict, spec: ImportSpec, box, cameras, rng: np.random.Generator, where: str = "trajectory"
+) -> dict:
     """The full record: ``rec``'s mesh fields plus point clouds and SDF targets."""
-    bodies, surface = _bodies(rec, spec.dim)
+    bodies, surface = _bodies(rec, spec.dim, where)
     s = spec.sensing
     edges = rec["mesh_pos"][0][rec["cells"][:, [0, 1]]]
     near = float(
@@ -283,7 +343,7 @@ def import_dataset(
         raise DataError(f"{', '.join(exist)} exist(s): delete them or choose another preset=")
     prepare_data_dir(data_dir)
     box = _box(spec)
-    cameras = _cameras(spec.sensing, spec.dim, *box, str(spec.source / MANIFEST))
+    cameras = _cameras(spec.sensing, spec.dim, *box)
     units = [
         (s, i, j)
         for s, ts in spec.tasks.items()
@@ -295,14 +355,15 @@ def import_dataset(
         from tqdm import tqdm
 
         bar = tqdm(total=len(units), desc=f"import {spec.name}", unit="traj")
-    for split, tasks in spec.tasks.items():
-        final = paths[split]
-        final.parent.mkdir(parents=True, exist_ok=True)
-        tmp = final.with_name(final.name + ".tmp")
-        try:
-            _write(tmp, spec, split, tasks, preset, seed, box, cameras, bar)
-            os.replace(tmp, final)
-        finally:
+    tmps = {s: p.with_name(p.name + ".tmp") for s, p in paths.items()}
+    try:  # every split is written before any is renamed: a bad trajectory leaves nothing
+        for split, tasks in spec.tasks.items():
+            paths[split].parent.mkdir(parents=True, exist_ok=True)
+            _write(tmps[split], spec, split, tasks, preset, seed, box, cameras, bar)
+        for split, tmp in tmps.items():
+            os.replace(tmp, paths[split])
+    finally:
+        for tmp in tmps.values():
             tmp.unlink(missing_ok=True)
     if bar is not None:
         bar.close()
@@ -329,7 +390,7 @@ def _write(tmp, spec, split, tasks, preset, seed, box, cameras, bar) -> None:
             g.attrs["params"] = params
             for j, tr in enumerate(trajs):
                 rec = sense(read_series(tr, spec.dim), spec, box, cameras,
-                            traj_rng(seed, split, i, j))  # fmt: skip
+                            traj_rng(seed, split, i, j), tr.where)  # fmt: skip
                 check_trajectory(rec, spec.dim, tr.where)
                 tg = g.create_group(traj_name(j))
                 for key, value in rec.items():

@@ -11,6 +11,7 @@ import numpy as np
 from peach.data.dataset import TaskStore
 from peach.data.format import split_path
 from peach.data.importer import MANIFEST
+from peach.errors import DataError
 from peach.io import atomic_write_text
 
 
@@ -23,7 +24,7 @@ def export_series(
     ``xdmf``, one file: frame 0's points and a ``displacement`` field per frame), with the
     manifest ``out/dataset.yaml`` (dataset ``name``, default ``<scene>_own``). The manifest's
     sensing takes the dataset's cloud sizes; ``cameras`` places the sensors (default: the
-    importer's one camera)."""
+    importer's one camera). Known loads (``node_load``) are not written out."""
     from peach.export import write_vtu, write_xdmf
 
     if fmt not in ("vtu", "xdmf"):
@@ -53,7 +54,7 @@ def export_series(
             tasks.append({"params": store.params(i).tolist(), "trajectories": trajs})
         splits[split] = tasks
     if attrs is None:
-        raise FileNotFoundError(f"no split file under {Path(data_dir) / scene / preset}")
+        raise DataError(f"no split file under {Path(data_dir) / scene / preset}")
     sensing = {
         "n_points": int(first["pc_pos"].shape[1]),
         "n_sdf_queries": int(first["sdf_query"].shape[1]),

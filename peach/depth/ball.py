@@ -58,7 +58,7 @@ def fit_sphere_centre(
 ) -> tuple[np.ndarray, float]:
     """Centre [3] of the sphere of known ``radius`` through ``points`` [P, 3] (robust least
     squares on |p - c| - r) and the RMS residual. A camera sees the near half, so the start
-    lies one radius behind the points' centroid, away from ``viewpoint``."""
+    lies half a radius behind the points' centroid, away from ``viewpoint``."""
     points = np.asarray(points, dtype=np.float64)
     if len(points) < 4:
         raise ValueError(f"a sphere fit needs at least 4 points, got {len(points)}")

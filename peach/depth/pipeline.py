@@ -47,6 +47,10 @@ class PipelineConfig:
             raise ValueError(
                 f"need 0 < n_points <= n_intermediate, got {self.n_points}, {self.n_intermediate}"
             )
+        if self.ball_min_points < 4:
+            raise ValueError(
+                f"ball_min_points must be >= 4 (a sphere fit), got {self.ball_min_points}"
+            )
         if self.ball_diameter is not None and not self.ball_diameter > 0:
             raise ValueError(f"ball_diameter must be > 0 metres, got {self.ball_diameter}")
         if not np.all(np.less(self.crop_min, self.crop_max)):
@@ -92,6 +96,7 @@ def process_frame(
     pts, col = pts[pick], col[pick]
     types = np.zeros(len(pts), np.int8)
     info = {"counts": counts, "ball_centre": None, "ball_rms": None}
+    inside = np.zeros(len(pts), bool)
     if cfg.ball_diameter is not None:
         ball = colour_labels(pts, col, cfg.ball_hue)
         if ball.sum() >= cfg.ball_min_points:
@@ -100,11 +105,14 @@ def process_frame(
             inside = np.linalg.norm(pts - centre, axis=1) <= r + cfg.ball_tolerance
             types[inside] = 1
             info["ball_centre"], info["ball_rms"] = centre.tolist(), rms
-        else:
-            inside = np.zeros(len(pts), bool)
-        if cfg.max_object_height is not None:
-            keep = inside | (pts[:, 2] <= cfg.max_object_height)
-            pts, types = pts[keep], types[keep]
+    if cfg.max_object_height is not None:  # what is above the sheet and not the ball: an arm
+        keep = inside | (pts[:, 2] <= cfg.max_object_height)
+        pts, types = pts[keep], types[keep]
+    if len(pts) == 0:
+        raise DataError(
+            f"{source}: no point left at or below max_object_height = {cfg.max_object_height} m "
+            "outside the ball (is the board's plane the sheet's rest plane?)"
+        )
     counts["kept"] = len(pts)
     pick = farthest_point_sample(pts, cfg.n_points)  # repeats points when fewer
     return pts[pick].astype(np.float32), types[pick], info
@@ -144,8 +152,9 @@ def process_recording(
 
 
 def _best_pose(rec: Recording, board, estimate, tries: int = 3) -> tuple[np.ndarray, dict]:
-    """The board pose with the smallest reprojection error over the first ``tries`` frames
-    (the camera is fixed over a recording)."""
+    """The board pose from the frame, of the first ``tries``, that shows the most markers,
+    with the smallest reprojection error among those (the camera is fixed over a
+    recording)."""
     best, errors = None, []
     for k in range(min(tries, len(rec))):
         try:
@@ -153,7 +162,11 @@ def _best_pose(rec: Recording, board, estimate, tries: int = 3) -> tuple[np.ndar
         except DataError as exc:
             errors.append(str(exc))
             continue
-        if best is None or info["reproj_px"] < best[1]["reproj_px"]:
+        # more markers first (fewer corners fit more easily), then the smaller error
+        if best is None or (-len(info["markers"]), info["reproj_px"]) < (
+            -len(best[1]["markers"]),
+            best[1]["reproj_px"],
+        ):
             best = (pose, {"source": "aruco", "frame": k, **info})
     if best is None:
         raise DataError("; ".join(errors))

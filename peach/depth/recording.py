@@ -40,12 +40,17 @@ class Recording:
         return len(self.depth)
 
 
-def _metres(depth: np.ndarray, scale: float, source: str) -> np.ndarray:
+def _metres(depth: np.ndarray, scale: float | None, source: str) -> np.ndarray:
     depth = np.asarray(depth)
     if np.issubdtype(depth.dtype, np.integer):
-        out = depth.astype(np.float64) * scale
+        out = depth.astype(np.float64) * (0.001 if scale is None else scale)
         out[depth == 0] = np.nan
     elif np.issubdtype(depth.dtype, np.floating):
+        if scale is not None and scale != 1.0:
+            raise DataError(
+                f"{source}: float depth is read in metres, but depth_scale = {scale} was given "
+                "(store integer depth with depth_scale, or float depth in metres)"
+            )
         out = depth.astype(np.float64)
         out[~(out > 0)] = np.nan
     else:
@@ -58,8 +63,8 @@ def from_arrays(fields: dict, source: str = "recording") -> Recording:
     for key in ("depth", "rgb", "intrinsics"):
         if key not in fields:
             raise DataError(f"{source}: missing field {key!r} (expected depth, rgb, intrinsics)")
-    scale = float(fields.get("depth_scale", 0.001))
-    if not scale > 0:
+    scale = None if fields.get("depth_scale") is None else float(fields["depth_scale"])
+    if scale is not None and not scale > 0:
         raise DataError(f"{source}: depth_scale must be > 0 metres per unit, got {scale}")
     depth = _metres(fields["depth"], scale, source)
     if depth.ndim != 3:
@@ -105,10 +110,13 @@ def read_recording(path: str | Path) -> Recording:
     if path.is_dir():
         return _read_folder(path)
     try:
-        with np.load(path, allow_pickle=False) as z:
-            fields = {k: z[k] for k in z.files}
+        z = np.load(path, allow_pickle=False)
     except (OSError, ValueError) as exc:
         raise DataError(f"recording={path}: not a readable .npz file ({exc})") from exc
+    if not isinstance(z, np.lib.npyio.NpzFile):
+        raise DataError(f"recording={path}: a single array, expected an .npz of named fields")
+    with z:
+        fields = {k: z[k] for k in z.files}
     return from_arrays(fields, f"recording={path}")
 
 
@@ -119,7 +127,12 @@ def _read_folder(path: Path) -> Recording:
     meta_path = path / "camera.yaml"
     if not meta_path.exists():
         raise DataError(f"recording={path}: missing camera.yaml (fx, fy, cx, cy)")
-    meta = yaml.safe_load(meta_path.read_text()) or {}
+    try:
+        meta = yaml.safe_load(meta_path.read_text()) or {}
+    except yaml.YAMLError as exc:
+        raise DataError(f"{meta_path}: not valid YAML ({exc})") from None
+    if not isinstance(meta, dict):
+        raise DataError(f"{meta_path}: expected a mapping of fx, fy, cx, cy, ...")
     missing = [k for k in ("fx", "fy", "cx", "cy") if k not in meta]
     if missing:
         raise DataError(f"{meta_path}: missing intrinsics {missing}")
@@ -133,8 +146,15 @@ def _read_folder(path: Path) -> Recording:
     fields = {k: meta.get(k) for k in ("depth_scale", "frames", "extrinsics", "ball_diameter")}
     fields = {k: v for k, v in fields.items() if v is not None}
     fields["intrinsics"] = [[meta["fx"], 0, meta["cx"]], [0, meta["fy"], meta["cy"]], [0, 0, 1]]
-    fields["depth"] = np.stack([np.asarray(Image.open(f)) for f in depth_files])
-    fields["rgb"] = np.stack([np.asarray(Image.open(f).convert("RGB")) for f in rgb_files])
+    depth = [np.asarray(Image.open(f)) for f in depth_files]
+    rgb = [np.asarray(Image.open(f).convert("RGB")) for f in rgb_files]
+    for f, d, c in zip(depth_files, depth, rgb, strict=True):
+        if d.shape != depth[0].shape or c.shape[:2] != d.shape:
+            raise DataError(
+                f"{f}: {d.shape} depth with {c.shape[:2]} colour; every frame must match "
+                f"the first depth frame's {depth[0].shape}"
+            )
+    fields["depth"], fields["rgb"] = np.stack(depth), np.stack(rgb)
     return from_arrays(fields, f"recording={path}")
 
 
@@ -147,6 +167,8 @@ def write_recording(
     **optional,
 ) -> Path:
     """An ``.npz`` recording (atomic); ``optional``: frames, extrinsics, ball_diameter."""
-    fields = {"depth": depth, "rgb": rgb, "intrinsics": intrinsics, "depth_scale": depth_scale}
+    fields = {"depth": depth, "rgb": rgb, "intrinsics": intrinsics}
+    if np.issubdtype(np.asarray(depth).dtype, np.integer):  # float depth is in metres
+        fields["depth_scale"] = depth_scale
     fields.update({k: v for k, v in optional.items() if v is not None})
     return atomic_write(path, lambda tmp: np.savez_compressed(tmp, **fields))
