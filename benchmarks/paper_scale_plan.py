@@ -49,8 +49,9 @@ SEEDS = 4
 
 
 class _GlobalOnly:
-    """Stands in for FlopCounterMode's module tracker, whose hooks fail under no_grad on
-    parameter views; only the global total is needed here."""
+    """Stands in for FlopCounterMode's module tracker (a private attribute, checked with
+    torch 2.13), whose hooks fail under no_grad on parameter views; only the global total is
+    needed here."""
 
     parents = frozenset({"Global"})
 
@@ -86,8 +87,10 @@ def measure(scene: str, method: str, workload=None) -> tuple[dict, object]:
     out = {"parameters": sum(p.numel() for p in module.parameters())}
     for C in (1, 8):
         batch = _batch(w, C, 1, with_sdf, with_mesh)
-        t0 = time.perf_counter()
+        # counting runs the pass once, which also warms it up; the timed pass runs plain
         out[f"forward_gflop_c{C}"] = _flops(lambda b=batch: module.losses(b)["total"]) / 1e9
+        t0 = time.perf_counter()
+        module.losses(batch)
         out[f"forward_cpu_s_c{C}"] = time.perf_counter() - t0
     batch = _batch(w, 8, 1, False, with_mesh)
     out["encode8_gflop"] = _flops(lambda: module.encode(batch)) / 1e9
@@ -128,7 +131,9 @@ def main() -> None:
     result = {
         "date": date.today().isoformat(),
         "machine": f"{platform.machine()}, 1 thread (CPU timings); GPU extrapolated",
-        "command": "python benchmarks/paper_scale_plan.py",
+        "command": "python benchmarks/paper_scale_plan.py"
+        + (f" --scenes {' '.join(args.scenes)}" if list(args.scenes) != list(SCENES) else "")
+        + (f" --methods {' '.join(args.methods)}" if list(args.methods) != list(METHODS) else ""),
         "steps_per_run": STEPS,
         "seeds": SEEDS,
         "gpu_rate_gflop_per_s": rate,

@@ -4,12 +4,12 @@ measured against the true surfaces.
 Each trajectory (the ``small`` preset's sheet, parameters drawn as for the test split with
 balls of 40 mm and more, the sizes of the paper's real balls) is simulated, its observed
 frames are rendered by the Trampoline's RGB-D rig (``peach_plugins.scenes.trampoline.rgbd``)
-and run through ``peach.depth.process_recording`` under two conditions:
+and run through ``peach.depth.process_recording`` under three conditions:
 
 - ``clean``: a perfect sensor (quantisation to 1 mm kept), the true extrinsics, no robot arm:
   what the pipeline's own steps (crop, voxels, outlier removal, FPS) cost;
-- ``stereo, given extrinsics``: the stereo sensor below with the true extrinsics (what the
-  sensor's noise costs alone);
+- ``stereo, given extrinsics``: the stereo sensor and the robot arm below, with the true
+  extrinsics (all but the calibration);
 - ``stereo``: the stereo noise model (depth noise growing with z^2, grazing-angle and edge
   artefacts, holes), the extrinsics estimated from the ArUco board, the robot arm in view.
 
@@ -169,7 +169,9 @@ def main() -> None:
     torch.set_num_threads(1)
     scene = Trampoline()
     preset = replace(scene.presets["small"], options={"min_diameter": 0.04})
-    rng = np.random.default_rng(args.seed)
+    rng = np.random.default_rng([args.seed, 0])  # parameters and simulations
+    render_rng = np.random.default_rng([args.seed, 1])  # sensing: conditions can change alone
+    diameter_index = scene.param_names.index("ball_diameter")
     conditions = {
         "clean": (Rig(noise=DepthNoise.none(), arm=False), True),
         "stereo, given extrinsics": (Rig(), True),
@@ -185,14 +187,14 @@ def main() -> None:
         # Chamfer distance two equally good 1,024-point clouds of one surface have
         cells, is_ball = rec["cells"], (rec["node_type"][rec["cells"]] == 3).all(1)
         bodies = [(cells[~is_ball], 0), (cells[is_ball], 1)]
-        again = observe_3d(rec["mesh_pos"], bodies, CAMERAS, preset.n_points, rng=rng)[0]
+        again = observe_3d(rec["mesh_pos"], bodies, CAMERAS, preset.n_points, rng=render_rng)[0]
         floor = []
         for k, t in enumerate(rec["pc_frames"]):
             m = frame_metrics(rec["pc_pos"][k], rec["pc_type"][k], rec, int(t), again[k], None)
             floor.append((m["p2m_object_mm"], m["chamfer_mm"]))
         truth.append(np.mean(floor, axis=0))
         for c, (rig, given) in conditions.items():
-            r = run_condition(rec, rig, float(params[4]), rng, given)
+            r = run_condition(rec, rig, float(params[diameter_index]), render_rng, given)
             r["params"] = dict(zip(scene.param_names, map(float, params), strict=True))
             runs[c].append(r)
             s = summarise([r])
