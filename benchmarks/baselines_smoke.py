@@ -24,20 +24,15 @@ from hydra import compose, initialize_config_dir
 from peach.data.dataset import EpisodeDataset, EpisodeSampler, TaskStore, collate
 from peach.data.format import split_path
 from peach.data.normalize import compute_stats
+from peach.methods import methods
 from peach.paths import conf_dir
 from peach.training.datamodule import model_spec
 from peach.training.module import PeachModule
 from peach.training.run import model_config
 
-METHODS = (
-    "peach",
-    "pstnet",
-    "gnn",
-    "mango",
-    "oracle",
-    "no_context",
-    "oracle_mgn",
-    "no_context_mgn",
+# every method, in the reports' column order (conf/method/*.yaml)
+METHODS = tuple(
+    sorted(methods(), key=lambda m: (methods()[m].order is None, methods()[m].order or 0, m))
 )
 
 

@@ -31,16 +31,12 @@ from types import SimpleNamespace
 import torch
 from torch.utils.flop_counter import FlopCounterMode
 
+from peach.methods import methods
+
 SCENES = ("deforming_block", "sheet_deformation", "bending_beam", "trampoline")
-METHODS = (
-    "peach",
-    "pstnet",
-    "gnn",
-    "mango",
-    "oracle",
-    "no_context",
-    "oracle_mgn",
-    "no_context_mgn",
+# every method, in the reports' column order (conf/method/*.yaml)
+METHODS = tuple(
+    sorted(methods(), key=lambda m: (methods()[m].order is None, methods()[m].order or 0, m))
 )
 PAPER_ROLLOUT_S = 0.352  # RTX 5090, Trampoline, paper size
 PAPER_ENCODE8_S = 0.219
