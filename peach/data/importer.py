@@ -19,7 +19,7 @@ from peach.data.generate import prepare_data_dir, traj_rng
 from peach.errors import DataError
 from peach.fem.mesh import boundary_edges
 from peach.sensing import Camera2D, Camera3D, sensed_record
-from peach.sensing.point_to_mesh import DEFORMABLE_TYPES
+from peach.sensing.point_to_mesh import DEFORMABLE_TYPES, object_surface
 
 SPLITS = ("train", "val", "test", "test_ood")
 NODE_TYPES = {"free": 0, "clamped": 1, "collider": 2, "rigid": 3}
@@ -277,13 +277,15 @@ def read_series(traj: Trajectory, dim: int) -> dict[str, np.ndarray]:
 def _bodies(rec: dict, dim: int, where: str) -> tuple[list[tuple[np.ndarray, int]], np.ndarray]:
     """Surfaces to sense: the deformable object (label 0) and the colliders (label 1), as
     triangles (3D) or boundary edges (2D); and the object's surface for the SDF."""
-    cells, own = rec["cells"], np.isin(rec["node_type"], DEFORMABLE_TYPES)
-    obj, other = cells[own[cells].all(1)], cells[~own[cells].any(1)]
-    if len(obj) == 0:
-        raise DataError(f"{where}: the mesh has no cell of free or clamped nodes (types 0, 1)")
-    surf = (lambda c: c) if dim == 3 else boundary_edges
-    bodies = [(surf(obj), 0)] + ([(surf(other), 1)] if len(other) else [])
-    return bodies, surf(obj)
+    cells, node_type = rec["cells"], rec["node_type"]
+    try:
+        surface = object_surface(cells, node_type, dim)
+    except ValueError as exc:
+        raise DataError(f"{where}: {exc}") from None
+    other = cells[~np.isin(node_type, DEFORMABLE_TYPES)[cells].any(1)]
+    if len(other):
+        return [(surface, 0), (other if dim == 3 else boundary_edges(other), 1)], surface
+    return [(surface, 0)], surface
 
 
 def _cameras(sensing: dict, dim: int, lo: np.ndarray, hi: np.ndarray) -> list:

@@ -127,9 +127,9 @@ def process_recording(
     if rec.extrinsics is not None:
         pose, calib = rec.extrinsics, {"source": "given"}
     else:
-        from peach.depth.markers import MarkerBoard, estimate_pose
+        from peach.depth.markers import MarkerBoard
 
-        pose, calib = _best_pose(rec, board or MarkerBoard(), estimate_pose)
+        pose, calib = _best_pose(rec, board or MarkerBoard())
     frames = range(len(rec))
     if progress:
         from tqdm import tqdm
@@ -151,14 +151,18 @@ def process_recording(
     return context, {"extrinsics": pose.tolist(), "calibration": calib, "frames": infos}
 
 
-def _best_pose(rec: Recording, board, estimate, tries: int = 3) -> tuple[np.ndarray, dict]:
+def _best_pose(rec: Recording, board, tries: int = 3) -> tuple[np.ndarray, dict]:
     """The board pose from the frame, of the first ``tries``, that shows the most markers,
     with the smallest reprojection error among those (the camera is fixed over a
     recording)."""
+    from peach.depth.markers import estimate_pose
+
     best, errors = None, []
     for k in range(min(tries, len(rec))):
         try:
-            pose, info = estimate(rec.rgb[k], rec.camera, board, source=f"{rec.source}, frame {k}")
+            pose, info = estimate_pose(
+                rec.rgb[k], rec.camera, board, source=f"{rec.source}, frame {k}"
+            )
         except DataError as exc:
             errors.append(str(exc))
             continue

@@ -15,7 +15,7 @@ import numpy as np
 from scipy import ndimage
 
 from peach.depth.camera import DepthCamera
-from peach.sensing.raycast3d import _intersector
+from peach.sensing.raycast3d import ray_intersector
 
 
 @dataclass(frozen=True)
@@ -33,7 +33,14 @@ class DepthNoise:
 
     @classmethod
     def none(cls) -> DepthNoise:
-        return cls(0.0, 0.0, 90.0, np.inf, 0.0, 0.0, 0.001, 0.0)
+        return cls(
+            disparity_sigma=0.0,
+            max_incidence_deg=90.0,
+            edge_jump=np.inf,
+            edge_drop=0.0,
+            missing=0.0,
+            colour_sigma=0.0,
+        )
 
 
 @dataclass
@@ -61,7 +68,7 @@ def render_rgbd(
     R, o = np.asarray(pose[:3, :3], float), np.asarray(pose[:3, 3], float)
     d = camera.pixel_rays().reshape(-1, 3) @ R.T
     unit = d / np.linalg.norm(d, axis=1, keepdims=True)
-    search = _intersector(np.asarray(vertices, float), np.asarray(faces, np.int64))
+    search = ray_intersector(np.asarray(vertices, float), np.asarray(faces, np.int64))
     tri, ray, loc = search.intersects_id(
         np.broadcast_to(o, unit.shape), unit, multiple_hits=False, return_locations=True
     )

@@ -62,7 +62,9 @@ class Camera3D:
         return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
-def _intersector(vertices: np.ndarray, faces: np.ndarray):
+def ray_intersector(vertices: np.ndarray, faces: np.ndarray):
+    """First-hit ray queries on the triangles ``faces`` of ``vertices``: Embree when
+    available, trimesh's numpy intersector (with one warning) otherwise."""
     import trimesh
     import trimesh.ray
 
@@ -107,7 +109,7 @@ def cast_cameras_3d(
         return np.zeros((0, 3)), np.zeros(0, np.int8)
     tri = v[f]  # [F, 3, 3]
     normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    search = _intersector(v, f)
+    search = ray_intersector(v, f)
     hits, labels = [], []
     for cam in cameras:
         d = cam.rays(rng)

@@ -18,9 +18,12 @@ from peach.interfaces import masked_rollout_mse
 from peach.training.module import PeachModule
 
 
-def _batches(dataset: EpisodeDataset, episodes, batch_size: int):
+def _batches(dataset: EpisodeDataset, episodes, batch_size: int, device=None):
+    """(episodes, their collated batch) in chunks of ``batch_size``."""
     for k in range(0, len(episodes), batch_size):
-        yield collate([dataset[e] for e in episodes[k : k + batch_size]])
+        chunk = episodes[k : k + batch_size]
+        batch = collate([dataset[e] for e in chunk])
+        yield chunk, batch if device is None else batch.to(device)
 
 
 @torch.no_grad()
@@ -53,9 +56,7 @@ def evaluate(
         mse = MeanMetric(sync_on_compute=False)
         step_sum, step_n = None, 0
         episodes = eval_episodes(dataset.store, C, n_context_max, max_targets)
-        for k in range(0, len(episodes), batch_size):
-            chunk = episodes[k : k + batch_size]
-            batch = collate([dataset[e] for e in chunk]).to(device)
+        for chunk, batch in _batches(dataset, episodes, batch_size, device):
             enc, latent = model.encode(batch)
             pred = model.simulator.rollout(batch.target, latent)
             B = batch.task_id.numel()
@@ -216,7 +217,7 @@ def stability(
 
     def run(perturb=None) -> tuple[float, float]:
         errs, diverged = [], []
-        for batch in _batches(dataset, episodes, batch_size):
+        for _, batch in _batches(dataset, episodes, batch_size):
             if perturb is not None:
                 batch = replace(batch, context=perturb(batch.context))
             pred = model(batch)

@@ -13,6 +13,7 @@ import numpy as np
 from peach.depth.camera import DepthCamera, look_at_pose
 from peach.depth.markers import MarkerBoard
 from peach.depth.render import DepthNoise, RGBDFrame, render_rgbd
+from peach_plugins.scenes.trampoline import CAMERAS
 from peach_plugins.scenes.trampoline.physics import SIZE
 
 # bodies of the rendered scene, in this order (the index is ``RGBDFrame.body``)
@@ -33,8 +34,8 @@ ARM_GAP = 0.08  # m from the ball's top at frame 0 to the gripper
 @dataclass(frozen=True)
 class Rig:
     camera: DepthCamera = field(default_factory=lambda: DepthCamera.from_fov(848, 480, 60.0))
-    pose: np.ndarray = field(
-        default_factory=lambda: look_at_pose((0.0, -0.45, 0.45), (0.0, 0.0, -0.02))
+    pose: np.ndarray = field(  # where the scene's point-cloud camera sits
+        default_factory=lambda: look_at_pose(CAMERAS[0].position, CAMERAS[0].look_at, CAMERAS[0].up)
     )
     board: MarkerBoard = field(default_factory=MarkerBoard)
     noise: DepthNoise = field(default_factory=DepthNoise)
