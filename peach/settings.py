@@ -134,6 +134,7 @@ TRAIN_RULES = (
     Rule("trainer.devices", "int", low=1),
     Rule("trainer.num_nodes", "int", low=1),
     Rule("trainer.strategy", "choice", choices=("auto", "ddp")),
+    Rule("aux.weight", "float", low=0),
     Rule("logger.csv", "bool"),
     Rule("logger.wandb", "bool"),
 )

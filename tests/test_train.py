@@ -222,6 +222,7 @@ def test_baseline_methods_train(tiny_data, tmp_path, method):
         (["method=no_context", "aux=param"], "needs a latent"),
         (["trainer.context_max=4"], "only 4"),
         (["trainer.ema_decay=1.5"], "trainer.ema_decay=1.5: expected a finite number in (0, 1)"),
+        (["aux.weight=-1"], "aux.weight=-1"),
     ],
 )
 def test_bad_config_is_refused(tiny_data, tmp_path, args, expect):

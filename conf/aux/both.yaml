@@ -1,4 +1,5 @@
 name: both
+weight: ${sizes.aux_weight}  # multiplies every loss's scale below (per scene: conf/scene/<scene>.yaml)
 losses:
   param: {scale: 0.02, hidden: "${sizes.encoder_width}"}
   sdf: {scale: 0.5, max_queries: "${sizes.sdf_queries}", hidden: "${sizes.encoder_width}", query_frames: encoder}

@@ -20,6 +20,7 @@ sizes:
   max_steps: 500000
   lr: 5.0e-5  # the paper's (AdamW)
   ema_decay: null  # weights' moving average for val/test (e.g. 0.998); null: off
+  aux_weight: 1.0  # factor on the aux losses' scales (conf/aux/*.yaml)
   val_every: 5000
   max_val_targets: null
   max_test_targets: null

@@ -20,6 +20,7 @@ sizes:
   max_steps: 2000
   lr: 1.0e-3  # higher than the paper's: a CPU run sees ~100x fewer steps
   ema_decay: null  # weights' moving average for val/test (e.g. 0.998); null: off
+  aux_weight: 1.0  # factor on the aux losses' scales (conf/aux/*.yaml)
   val_every: 200
   max_val_targets: 2
   max_test_targets: null

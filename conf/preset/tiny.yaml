@@ -20,6 +20,7 @@ sizes:
   max_steps: 4
   lr: 1.0e-3  # tests
   ema_decay: null  # weights' moving average for val/test (e.g. 0.998); null: off
+  aux_weight: 1.0  # factor on the aux losses' scales (conf/aux/*.yaml)
   val_every: 2
   max_val_targets: 1
   max_test_targets: 1

@@ -45,6 +45,8 @@ LEGACY_DEFAULTS: dict[str, object] = {
     "trainer.targets_per_task": 1,
     "simulator.hparams.time_patch": 1,
     "trainer.ema_decay": None,
+    "aux.weight": 1.0,
+    "sizes.aux_weight": 1.0,
 }
 
 

@@ -30,11 +30,17 @@ def model_config(cfg: DictConfig) -> dict:
     def plain(node):
         return OmegaConf.to_container(node, resolve=True)
 
+    # aux.weight rescales every aux loss at once: a scene can soften the aux pull on the
+    # encoder without restating each loss's scale
+    weight = float(cfg.aux.get("weight", 1.0))
+    aux = {
+        name: {**kw, "scale": weight * kw["scale"]} for name, kw in plain(cfg.aux.losses).items()
+    }
     return {
         "encoder": plain(cfg.encoder),
         "aggregator": plain(cfg.aggregator),
         "simulator": plain(cfg.simulator),
-        "aux": plain(cfg.aux.losses),
+        "aux": aux,
     }
 
 
