@@ -146,3 +146,31 @@ def test_global_batch_must_split_evenly(tiny_data, tmp_path):
     p = _train(tiny_data, tmp_path, "trainer.devices=2", "trainer.batch_size=3", check=False)
     assert p.returncode == 2
     assert "trainer.batch_size=3" in p.stderr and "multiple of 2" in p.stderr
+
+
+def test_submitit_local_tasks_train_what_two_processes_train(tiny_data, two_processes, tmp_path):
+    """The SLURM path (one task per process, started by the launcher) run locally: two tasks
+    of one ``submitit_local`` job join one data-parallel run."""
+    run_cli(
+        "peach-train", "-m", *TINY, f"data_dir={tiny_data}", f"hydra.sweep.dir={tmp_path}",
+        *RUN, *DDP, "hydra/launcher=submitit_local", "hydra.launcher.tasks_per_node=2",
+    )  # fmt: skip
+    (metrics,) = tmp_path.glob("*/metrics.json")
+    log = (metrics.parent / "train.log").read_text()
+    assert "MEMBER: 2/2" in log + "".join(p.read_text() for p in tmp_path.rglob("*.out"))
+    a = json.loads((two_processes / "metrics.json").read_text())
+    b = json.loads(metrics.read_text())
+    assert b["train"]["steps"] == a["train"]["steps"] == 20
+    for c, mse in a["test"]["rollout_mse"].items():
+        assert b["test"]["rollout_mse"][c] == pytest.approx(mse, rel=1e-3)
+
+
+def test_submitit_local_task_count_must_match_the_devices(tiny_data, tmp_path):
+    run_cli(
+        "peach-train", "-m", *TINY, f"data_dir={tiny_data}", f"hydra.sweep.dir={tmp_path}",
+        *RUN, "hydra/launcher=submitit_local", "hydra.launcher.tasks_per_node=2", check=False,
+    )  # fmt: skip
+    (err,) = tmp_path.glob("*/error.txt")
+    assert "hydra.launcher.tasks_per_node=2" in err.read_text()
+    assert "trainer.devices" in err.read_text()
+    assert not list(tmp_path.glob("*/metrics.json"))

@@ -52,10 +52,15 @@ def _main(cfg: DictConfig) -> float | None:
 
     from peach.training.module import NonFiniteLossError
     from peach.training.run import plan_run, train_and_evaluate
-    from peach.training.trainer import external_launcher
+    from peach.training.trainer import (
+        adopt_submitit_local_tasks,
+        check_task_count,
+        external_launcher,
+    )
 
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     multirun = HydraConfig.get().mode.name == "MULTIRUN"
+    adopt_submitit_local_tasks()
     world = int(cfg.trainer.devices) * int(cfg.trainer.get("num_nodes", 1))
     if multirun and world > 1 and not external_launcher():
         print(
@@ -66,6 +71,7 @@ def _main(cfg: DictConfig) -> float | None:
         )
         sys.exit(2)
     try:
+        check_task_count(cfg)
         plan = plan_run(cfg, run_dir)
     except PeachError as exc:
         if multirun:  # the launcher goes on with the other jobs and reports this one

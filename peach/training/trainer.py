@@ -14,6 +14,42 @@ from peach.training.ema import ema_callback
 DDP_TIMEOUT = timedelta(hours=4)
 
 
+def adopt_submitit_local_tasks() -> None:
+    """Inside a ``submitit_local`` job with several tasks, name each task's rank the way
+    Lightning reads it (``LOCAL_RANK``, ``NODE_RANK``, a shared ``MASTER_PORT``), so the tasks
+    join one data-parallel run as SLURM's tasks do through ``SLURM_PROCID``.
+
+    Raises ``ConfigError`` when the job's task count is not ``devices x num_nodes``.
+    """
+    env = os.environ
+    if "SUBMITIT_LOCAL_GLOBALID" not in env or "LOCAL_RANK" in env:
+        return
+    tasks = int(env.get("SUBMITIT_LOCAL_NTASKS", "1"))
+    if tasks == 1:
+        return
+    env["LOCAL_RANK"] = env["SUBMITIT_LOCAL_LOCALID"]
+    env["NODE_RANK"] = env.get("SUBMITIT_LOCAL_NODEID", "0")
+    env["WORLD_SIZE"] = str(tasks * int(env.get("SUBMITIT_LOCAL_JOB_NUM_NODES", "1")))
+    env.setdefault("MASTER_ADDR", "127.0.0.1")
+    # every task of the job sees the same job id (the controller's pid), hence the same port
+    env.setdefault("MASTER_PORT", str(20000 + int(env["SUBMITIT_LOCAL_JOB_ID"]) % 20000))
+
+
+def check_task_count(cfg: DictConfig) -> None:
+    """A submitit-local job's tasks must be the run's processes, one per device."""
+    from peach.errors import ConfigError
+
+    if "SUBMITIT_LOCAL_GLOBALID" not in os.environ:
+        return
+    tasks = int(os.environ.get("SUBMITIT_LOCAL_NTASKS", "1"))
+    world = int(cfg.trainer.devices) * int(cfg.trainer.get("num_nodes", 1))
+    if tasks != world:
+        raise ConfigError(
+            f"hydra.launcher.tasks_per_node={tasks} but trainer.devices x trainer.num_nodes = "
+            f"{world}: a job needs one task per data-parallel process"
+        )
+
+
 def external_launcher() -> bool:
     """Whether torchrun, SLURM or Lightning's own launcher started this process as one of
     several, so that Lightning must not start the others itself."""
