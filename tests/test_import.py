@@ -181,3 +181,22 @@ def test_unregistered_scene_without_data_is_named(tmp_path):
         f"hydra.run.dir={tmp_path / 'run'}", "logger=csv", check=False,
     )  # fmt: skip
     assert p.returncode != 0 and "peach-import" in p.stderr and "deforming_block" in p.stderr
+
+
+def test_mesh_file_errors_name_the_file(tmp_path):
+    import meshio
+
+    from peach.data.mesh_file import points_in_dim, read_mesh, triangles
+
+    f = tmp_path / "lines.vtu"
+    meshio.Mesh(np.eye(3), [("line", np.array([[0, 1], [1, 2]]))]).write(f)
+    with pytest.raises(DataError, match=r"mesh=.*lines.vtu: holds no triangle cells"):
+        triangles(read_mesh(f, f"mesh={f}").cells, f"mesh={f}")
+    with pytest.raises(DataError, match="frame 3: a 2D scene needs its points in the z = 0"):
+        points_in_dim(np.ones((4, 3)), 2, "frame 3")
+    with pytest.raises(DataError, match="got 2D"):
+        points_in_dim(np.ones((4, 2)), 3, "frame 3")
+    assert points_in_dim(np.array([[1.0, 2.0, 0.0]]), 2, "x").shape == (1, 2)
+    (tmp_path / "junk.vtu").write_text("not a mesh")
+    with pytest.raises(DataError, match="junk.vtu: meshio cannot read it"):
+        read_mesh(tmp_path / "junk.vtu", str(tmp_path / "junk.vtu"))

@@ -86,35 +86,21 @@ def read_states(
     if path.suffix == ".h5":
         trajs = trajs if trajs is not None else [first]
         return states_from_file(path, task, trajs), [f"task{task}_traj{j}" for j in trajs]
-    import meshio
+    from peach.data.mesh_file import points_in_dim, read_mesh, triangles
 
     files = sorted(p for p in path.iterdir() if p.is_file()) if path.is_dir() else [path]
     states = []
     for f in files:
-        try:
-            m = meshio.read(f)
-        except (Exception, SystemExit) as exc:  # meshio exits on some unreadable files
-            why = f"not a {f.suffix} file it reads" if isinstance(exc, SystemExit) else exc
-            raise DataError(f"mesh={f}: meshio cannot read it ({why})") from None
+        m = read_mesh(f, f"mesh={f}")
         if "node_type" not in m.point_data:
             raise DataError(
                 f"mesh={f}: point data 'node_type' is missing (0 free, 1 clamped, 2 scripted "
                 "collider, 3 rigid body per node)"
             )
-        tri = [c.data for c in m.cells if c.type == "triangle"]
-        if not tri:
-            raise DataError(f"mesh={f}: holds no triangle cells")
-        pts = np.asarray(m.points, np.float32)
-        if dim == 2:
-            if pts.shape[1] == 3 and np.abs(pts[:, 2]).max() > 0:
-                raise DataError(f"mesh={f}: a 2D model needs points in the z = 0 plane")
-            pts = pts[:, :2]
-        elif pts.shape[1] != 3:
-            raise DataError(f"mesh={f}: a 3D model needs 3D points, got {pts.shape[1]}D")
         states.append(
             {
-                "mesh_pos": pts,
-                "cells": np.concatenate(tri).astype(np.int64),
+                "mesh_pos": points_in_dim(np.asarray(m.points, np.float32), dim, f"mesh={f}"),
+                "cells": triangles(m.cells, f"mesh={f}").astype(np.int64),
                 "node_type": np.asarray(m.point_data["node_type"]).reshape(-1).astype(np.int8),
             }
         )

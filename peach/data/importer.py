@@ -16,6 +16,7 @@ import numpy as np
 import peach
 from peach.data.format import check_trajectory, root_attrs, split_path, task_name, traj_name
 from peach.data.generate import prepare_data_dir, traj_rng
+from peach.data.mesh_file import points_in_dim, read_mesh, triangles
 from peach.errors import DataError
 from peach.fem.mesh import boundary_edges
 from peach.sensing import Camera2D, Camera3D, sensed_record
@@ -197,34 +198,26 @@ def read_series(traj: Trajectory, dim: int) -> dict[str, np.ndarray]:
 
     displacement = traj.displacement
     frames = []  # (points, point_data)
-    cells = None
-    try:
-        if len(traj.files) == 1 and traj.files[0].suffix == ".xdmf":
+    cell_blocks = None
+    if len(traj.files) == 1 and traj.files[0].suffix == ".xdmf":
+        if displacement is None:
+            raise _fail(traj.where, "an XDMF series needs `displacement:` (its point-data "
+                        "field of node displacements) in the manifest")  # fmt: skip
+        try:
             with meshio.xdmf.TimeSeriesReader(traj.files[0]) as r:
-                points, blocks = r.read_points_cells()
-                cells = [c.data for c in blocks if c.type == "triangle"]
+                points, cell_blocks = r.read_points_cells()
                 for k in range(r.num_steps):
-                    _, pd, _ = r.read_data(k)
-                    frames.append((points, pd))
-            if displacement is None:
-                raise _fail(traj.where, "an XDMF series needs `displacement:` (its point-data "
-                            "field of node displacements) in the manifest")  # fmt: skip
-        else:
-            for f in traj.files:
-                m = meshio.read(f)
-                cells = (
-                    cells
-                    if cells is not None
-                    else [c.data for c in m.cells if c.type == "triangle"]
-                )
-                frames.append((m.points, m.point_data))
-    except DataError:
-        raise
-    except (Exception, SystemExit) as exc:  # meshio exits on some unreadable files
-        why = f"not a {traj.files[0].suffix} file it reads" if isinstance(exc, SystemExit) else exc
-        raise _fail(f"{traj.where} ({traj.files[0]})", f"meshio cannot read it ({why})") from None
-    if not cells:
-        raise _fail(traj.where, "the meshes hold no triangle cells")
+                    frames.append((points, r.read_data(k)[1]))
+        except (Exception, SystemExit) as exc:
+            raise _fail(
+                f"{traj.where} ({traj.files[0]})", f"meshio cannot read it ({exc})"
+            ) from None
+    else:
+        for f in traj.files:
+            m = read_mesh(f, f"{traj.where} ({f})")
+            cell_blocks = m.cells if cell_blocks is None else cell_blocks
+            frames.append((m.points, m.point_data))
+    cells = triangles(cell_blocks, f"{traj.where}: the meshes")
     pos = []
     for k, (points, pd) in enumerate(frames):
         x = np.asarray(points, np.float64)
@@ -235,13 +228,7 @@ def read_series(traj: Trajectory, dim: int) -> dict[str, np.ndarray]:
         if len(pos) and x.shape != pos[0].shape:
             raise _fail(traj.where, f"frame {k} has {len(x)} nodes, frame 0 has {len(pos[0])}")
         pos.append(x)
-    pos = np.stack(pos)
-    if dim == 2:
-        if pos.shape[-1] == 3 and np.abs(pos[..., 2]).max() > 0:
-            raise _fail(traj.where, "a 2D dataset needs its points in the z = 0 plane")
-        pos = pos[..., :2]
-    elif pos.shape[-1] != 3:
-        raise _fail(traj.where, f"a 3D dataset needs 3D points, got {pos.shape[-1]}D")
+    pos = points_in_dim(np.stack(pos), dim, traj.where)
     N = pos.shape[1]
     pd0 = frames[0][1]
     if "node_type" in pd0:
@@ -262,7 +249,7 @@ def read_series(traj: Trajectory, dim: int) -> dict[str, np.ndarray]:
         node_type[idx] = NODE_TYPES[kind]
     rec = {
         "mesh_pos": pos.astype(np.float32),
-        "cells": np.concatenate(cells).astype(np.int32),
+        "cells": cells,
         "node_type": node_type,
     }
     if "node_load" in pd0:
