@@ -1,7 +1,7 @@
 """Copy the small result files of finished runs into the repository (no checkpoints).
 
     python scripts/export_runs.py <runs root> <dest>
-    python scripts/export_runs.py --pairs [--scene <scene>] <runs root> <dest>
+    python scripts/export_runs.py --pairs [--scene <scene>] [--name <pattern>] <runs root> <dest>
     python scripts/export_runs.py --slim <dir>
 
 For every ``metrics.json`` under ``<runs root>``, copies it with ``config.yaml`` (Hydra's
@@ -14,7 +14,9 @@ place for every ``qualitative.npz`` under ``<dir>``.
 
 ``--pairs`` writes the benchmark's layout instead: ``<dest>/<method>_seed<k>.json`` (the
 run's ``metrics.json``) with ``<dest>/<method>_seed<k>.yaml`` (its config) beside it, and
-refuses to overwrite a pair from another run directory of the same name.
+refuses to overwrite a pair from another run directory of the same name. ``--name`` sets
+the file name from the run's ``metrics.json`` fields, e.g. ``ablation_aux_{aux}_seed{seed}``
+for the ablations (default ``{method}_seed{seed}``).
 """
 
 from __future__ import annotations
@@ -62,9 +64,11 @@ def export(root: Path, dest: Path) -> list[Path]:
     return out
 
 
-def export_pairs(root: Path, dest: Path, scene: str | None = None) -> list[Path]:
+def export_pairs(
+    root: Path, dest: Path, scene: str | None = None, pattern: str = "{method}_seed{seed}"
+) -> list[Path]:
     """Each finished run under ``root`` (of ``scene`` only, when given) as
-    ``<method>_seed<k>.json`` + ``.yaml`` in ``dest``."""
+    ``<pattern>.json`` + ``.yaml`` in ``dest``, the pattern filled from its metrics."""
     out, seen = [], {}
     dest.mkdir(parents=True, exist_ok=True)
     for m in sorted(root.rglob("metrics.json")):
@@ -76,7 +80,10 @@ def export_pairs(root: Path, dest: Path, scene: str | None = None) -> list[Path]
         if not cfg.exists():
             raise SystemExit(f"{m.parent}: no config.yaml beside metrics.json")
         d = json.loads(m.read_text())
-        name = f"{d['method']}_seed{d['seed']}"
+        try:
+            name = pattern.format(**d)
+        except KeyError as exc:
+            raise SystemExit(f"--name {pattern}: {m} has no field {exc}") from None
         if name in seen:
             raise SystemExit(f"{m.parent} and {seen[name]} both give {name}: export them apart")
         seen[name] = m.parent
@@ -93,6 +100,9 @@ def main() -> None:
     ap.add_argument("--slim", action="store_true", help="slim qualitative.npz under root in place")
     ap.add_argument("--pairs", action="store_true", help="<method>_seed<k>.json + .yaml layout")
     ap.add_argument("--scene", default=None, help="with --pairs: only the runs of this scene")
+    ap.add_argument(
+        "--name", default="{method}_seed{seed}", help="with --pairs: file name from metrics fields"
+    )
     a = ap.parse_args()
     if not a.root.is_dir():
         raise SystemExit(f"{a.root}: not a directory")
@@ -106,7 +116,7 @@ def main() -> None:
         raise SystemExit("give a destination directory (or --slim)")
     if a.scene is not None and not a.pairs:
         raise SystemExit("--scene needs --pairs")
-    done = export_pairs(a.root, a.dest, a.scene) if a.pairs else export(a.root, a.dest)
+    done = export_pairs(a.root, a.dest, a.scene, a.name) if a.pairs else export(a.root, a.dest)
     print(f"exported {len(done)} runs to {a.dest}")
 
 
