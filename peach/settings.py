@@ -135,6 +135,8 @@ TRAIN_RULES = (
     Rule("trainer.num_nodes", "int", low=1),
     Rule("trainer.strategy", "choice", choices=("auto", "ddp")),
     Rule("aux.weight", "float", low=0),
+    Rule("aux.start_step", "int", low=0),
+    Rule("aux.ramp_steps", "int", low=0),
     Rule("logger.csv", "bool"),
     Rule("logger.wandb", "bool"),
 )

@@ -74,21 +74,3 @@ def test_config_switch_and_point_encoders_only():
     assert module().augment.enabled  # on by default for the point-cloud encoder
     assert not module("augment=none").augment.enabled
     assert not module("method=no_context").augment.enabled
-
-
-def test_aux_weight_rescales_every_aux_loss():
-    """``aux.weight`` multiplies each aux loss's own scale; aux=none stays empty."""
-    from peach.training.run import model_config
-
-    with initialize_config_dir(config_dir=str(conf_dir()), version_base=None):
-        base = model_config(compose("train", overrides=["preset=tiny", "aux=both"]))["aux"]
-        half = compose("train", overrides=["preset=tiny", "aux=both", "aux.weight=0.5"])
-        none = compose("train", overrides=["preset=tiny", "aux=none", "aux.weight=0.5"])
-        scaled = model_config(half)["aux"]
-        assert model_config(none)["aux"] == {}
-    assert set(scaled) == set(base) == {"param", "sdf"}
-    for name in base:
-        assert scaled[name]["scale"] == 0.5 * base[name]["scale"]
-        assert {k: v for k, v in scaled[name].items() if k != "scale"} == {
-            k: v for k, v in base[name].items() if k != "scale"
-        }

@@ -1,4 +1,7 @@
 name: sdf
 weight: ${sizes.aux_weight}  # multiplies every loss's scale below (per scene: conf/scene/<scene>.yaml)
+# the aux losses join at optimiser step start_step, ramping to full weight over ramp_steps
+start_step: ${sizes.aux_start_step}
+ramp_steps: ${sizes.aux_ramp_steps}
 losses:
   sdf: {scale: 0.5, max_queries: "${sizes.sdf_queries}", hidden: "${sizes.encoder_width}", query_frames: encoder}

@@ -21,6 +21,8 @@ sizes:
   lr: 5.0e-5  # the paper's (AdamW)
   ema_decay: null  # weights' moving average for val/test (e.g. 0.998); null: off
   aux_weight: 1.0  # factor on the aux losses' scales (conf/aux/*.yaml)
+  aux_start_step: 0  # the aux losses count from this optimiser step on
+  aux_ramp_steps: 0  # ... ramping linearly to full weight over this many steps
   val_every: 5000
   max_val_targets: null
   max_test_targets: null

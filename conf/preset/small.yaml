@@ -21,6 +21,8 @@ sizes:
   lr: 1.0e-3  # higher than the paper's: a CPU run sees ~100x fewer steps
   ema_decay: null  # weights' moving average for val/test (e.g. 0.998); null: off
   aux_weight: 1.0  # factor on the aux losses' scales (conf/aux/*.yaml)
+  aux_start_step: 0  # the aux losses count from this optimiser step on
+  aux_ramp_steps: 0  # ... ramping linearly to full weight over this many steps
   val_every: 200
   max_val_targets: 2
   max_test_targets: null

@@ -47,6 +47,10 @@ LEGACY_DEFAULTS: dict[str, object] = {
     "trainer.ema_decay": None,
     "aux.weight": 1.0,
     "sizes.aux_weight": 1.0,
+    "aux.start_step": 0,
+    "aux.ramp_steps": 0,
+    "sizes.aux_start_step": 0,
+    "sizes.aux_ramp_steps": 0,
 }
 
 

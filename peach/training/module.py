@@ -56,7 +56,7 @@ class PeachModule(L.LightningModule):
 
     ``model_cfg`` = {"encoder": {"name", "hparams"}, "aggregator": {...}, "simulator": {...},
     "aux": {name: {"scale", ...}}}; ``optim`` = {"lr", "weight_decay", "max_steps",
-    "lr_schedule"}; ``stats`` are the training split's normalisation statistics.  All are plain
+    "lr_schedule", "aux_start_step", "aux_ramp_steps"}; ``stats`` are the training split's normalisation statistics.  All are plain
     dicts so that checkpoints load with ``torch.load(..., weights_only=True)``.
     """
 
@@ -119,13 +119,24 @@ class PeachModule(L.LightningModule):
         _, latent = self.encode(batch)
         return self.simulator.rollout(batch.target, batch.target_latent(latent))
 
-    def losses(self, batch: TaskBatch) -> dict[str, Tensor]:
+    def aux_factor(self, step: int) -> float:
+        """The aux losses' factor at optimiser step ``step``: 0 before ``aux_start_step``, then
+        a linear ramp to 1 over ``aux_ramp_steps`` (both 0 by default: always 1)."""
+        start = int(self.optim.get("aux_start_step", 0))
+        ramp = int(self.optim.get("aux_ramp_steps", 0))
+        if step < start:
+            return 0.0
+        return 1.0 if ramp <= 0 else min(1.0, (step - start + 1) / ramp)
+
+    def losses(self, batch: TaskBatch, aux_factor: float = 1.0) -> dict[str, Tensor]:
         enc, latent = self.encode(batch)
         out = {"sim": self.simulator.training_loss(batch.target, batch.target_latent(latent))}
         total = out["sim"]
         for name, aux in self.aux.items():
             out[name] = aux(enc, latent, batch)
-            total = total + aux.scale * out[name]
+            # a factor of 0 still computes the aux losses, so every parameter gets a gradient
+            # (zero) and data-parallel gradient buckets stay the same every step
+            total = total + (aux_factor * aux.scale) * out[name]
         out["total"] = total
         return out
 
@@ -136,7 +147,8 @@ class PeachModule(L.LightningModule):
     def training_step(self, batch: TaskBatch, batch_idx: int) -> Tensor:
         if self.augment.enabled:
             batch = replace(batch, context=self.augment(batch.context))
-        losses = self.losses(batch)
+        factor = self.aux_factor(self.global_step)
+        losses = self.losses(batch, aux_factor=factor)
         if self.detect_nan and not torch.isfinite(losses["total"]):
             raise NonFiniteLossError(
                 f"non-finite training loss ({ {k: float(v.detach()) for k, v in losses.items()} }) at step "
@@ -146,6 +158,8 @@ class PeachModule(L.LightningModule):
         for k, v in losses.items():
             self.log(f"train/{k}_loss", v, batch_size=B, prog_bar=k == "total")
         self.log("train/context_size", float(batch.context.size), batch_size=B)
+        if len(self.aux):
+            self.log("train/aux_factor", factor, batch_size=B)
         return losses["total"]
 
     def validation_step(self, batch: TaskBatch, batch_idx: int) -> None:

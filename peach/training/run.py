@@ -147,6 +147,8 @@ def _build_model(cfg: DictConfig, spec: ModelSpec, stats: Stats) -> PeachModule:
             "weight_decay": float(tr.weight_decay),
             "max_steps": int(tr.max_steps),
             "lr_schedule": str(tr.lr_schedule),
+            "aux_start_step": int(cfg.aux.get("start_step", 0)),
+            "aux_ramp_steps": int(cfg.aux.get("ramp_steps", 0)),
         },
         detect_nan=bool(tr.detect_nan),
         augment=OmegaConf.to_container(cfg.augment, resolve=True),
