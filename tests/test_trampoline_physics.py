@@ -171,19 +171,43 @@ def drops():
     ]
 
 
+def _assert_no_penetration(out: dict) -> None:
+    r = 0.5 * np.ptp(out["mesh_pos"][0, out["n_sheet"] :, 2])  # ball radius (icosphere poles)
+    assert r > 0
+    pen = out["diagnostics"]["max_penetration"]
+    assert pen < 2e-3 * r, (pen, r)
+    # every sheet node outside the sphere at every stored frame
+    sheet = out["mesh_pos"][:, : out["n_sheet"]].astype(np.float64)
+    d = np.linalg.norm(sheet - out["ball_centre"][:, None], axis=2).min(1)
+    assert d.min() > r * (1 - 2e-3)
+    # the ball really hit and dented the sheet, then came back up
+    assert sheet[:, :, 2].min() < -0.01
+    assert out["ball_centre"][-1, 2] > out["ball_centre"][:, 2].min() + 0.01
+
+
 def test_no_penetration(drops):
     for out in drops:
-        r = 0.5 * np.ptp(out["mesh_pos"][0, out["n_sheet"] :, 2])  # ball radius (icosphere poles)
-        assert r > 0
-        pen = out["diagnostics"]["max_penetration"]
-        assert pen < 2e-3 * r, (pen, r)
-        # every sheet node outside the sphere at every stored frame
-        sheet = out["mesh_pos"][:, : out["n_sheet"]].astype(np.float64)
-        d = np.linalg.norm(sheet - out["ball_centre"][:, None], axis=2).min(1)
-        assert d.min() > r * (1 - 2e-3)
-        # the ball really hit and dented the sheet, then came back up
-        assert sheet[:, :, 2].min() < -0.01
-        assert out["ball_centre"][-1, 2] > out["ball_centre"][:, 2].min() + 0.01
+        _assert_no_penetration(out)
+
+
+def test_small_preset_sheet_holds_its_smallest_ball():
+    """The `small` preset's coarse sheet: node spacing below its smallest ball's radius, and
+    the drops of the full-resolution test (smallest dense ball, largest light ball) neither
+    penetrate nor pass a node into the ball."""
+    opts = Trampoline.presets["small"].options
+    n, d_min = int(opts["n_grid"]), float(opts["min_diameter"])
+    assert STRETCH * SIZE_REF / n / np.sqrt(2) < d_min / 2
+    rng = np.random.default_rng(5)
+    for young, thick, g, tau, diameter, mass, drop in (
+        (1.2e6, 0.16e-3, 0.2, 0.05, d_min, 0.11, (0.03, -0.02, 0.27)),
+        (4.5e6, 0.38e-3, 0.05, 3.0, 0.055, 0.04, None),
+    ):
+        out = simulate_trampoline(
+            young, thick, g, tau, diameter, mass, rng, n_grid=n,
+            ball_subdivisions=int(opts["ball_subdivisions"]), drop=drop,
+        )  # fmt: skip
+        assert out["n_sheet"] == (n + 1) ** 2 + n**2
+        _assert_no_penetration(out)
 
 
 def test_rebound_flight_is_ballistic(drops):
@@ -254,7 +278,8 @@ def test_params_respect_ranges_and_density_bounds():
     for k, name in enumerate(sc.param_names):
         lo, hi = sc.param_ranges[name]
         assert p[:, k].min() >= lo and p[:, k].max() <= hi, name
-    assert set(np.round(p[:, 4], 3)) == set(DIAMETERS)
+    d_min = Trampoline.presets["small"].options["min_diameter"]
+    assert set(np.round(p[:, 4], 3)) == {d for d in DIAMETERS if d >= d_min - 1e-12}
     rho = p[:, 5] / (np.pi / 6 * p[:, 4] ** 3)
     assert rho.min() >= 268 * (1 - 1e-9) and rho.max() <= 7850 * (1 + 1e-9)
     # tau log-uniform: about half the draws below the geometric mean of the range

@@ -7,8 +7,9 @@ collider_radius: 1.0  # ball-sheet graph edges: in-plane footprint + this many m
 
 
 # Sizes that differ from the preset's table (conf/preset/<preset>.yaml), set by hand (no
-# sizing sweep on this scene yet): ~1,360 nodes per graph (16x the block), so the small
-# preset trains with one task per batch (ms per step in docs/scenes/trampoline.md).
+# sizing sweep on this scene yet): the small data's graph has 407 nodes (13 x 13 sheet +
+# 42-node ball; ~4x the block) and trains with one task per batch (ms per step in
+# docs/scenes/trampoline.md).
 sizes:
   small:
     batch_size: 1

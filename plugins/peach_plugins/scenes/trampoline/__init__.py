@@ -69,7 +69,7 @@ def mass_bounds(diameter: float) -> tuple[float, float]:
 
 
 class Trampoline(Scene):
-    version = "2"  # 2: 25 x 25 grid (was 24 x 24)
+    version = "3"  # 2: 25 x 25 grid (was 24 x 24); 3: the small preset's 13 x 13 sheet
     name = "trampoline"
     dim = 3
     dt = FRAME_DT  # s between stored frames (8 ms)
@@ -95,12 +95,15 @@ class Trampoline(Scene):
         # seconds, for tests: 8 x 8 quads (145 nodes; the spacing needs balls >= 40 mm),
         # a 42-node ball, 9 frames
         "tiny": ScenePreset.for_tests(n_grid=8, n_frames=9, ball_subdivisions=1, min_diameter=0.04),
-        # the CPU benchmark scale (docs/results/data_generation.md)
+        # the CPU benchmark scale (docs/scenes/trampoline.md): a 13 x 13 sheet (365 nodes,
+        # spacing 14.1 mm at the pre-stretch, so balls from 30 mm) and a 42-node ball make a
+        # graph 3.6x smaller than the full sheet's, which a CPU training budget can afford
         "small": ScenePreset(
             tasks={"train": 64, "val": 8, "test": 8},
             trajectories_per_task=10,
             n_points=1024,
             n_sdf_queries=256,
+            options={"n_grid": 13, "min_diameter": 0.03, "ball_subdivisions": 1},
         ),
         # the paper's counts
         "paper": ScenePreset(
