@@ -17,10 +17,8 @@ DDP_TIMEOUT = timedelta(hours=4)
 def adopt_submitit_local_tasks() -> None:
     """Inside a ``submitit_local`` job with several tasks, name each task's rank the way
     Lightning reads it (``LOCAL_RANK``, ``NODE_RANK``, a shared ``MASTER_PORT``), so the tasks
-    join one data-parallel run as SLURM's tasks do through ``SLURM_PROCID``.
-
-    Raises ``ConfigError`` when the job's task count is not ``devices x num_nodes``.
-    """
+    join one data-parallel run as SLURM's tasks do through ``SLURM_PROCID``
+    (``check_task_count`` then checks the count against the config)."""
     env = os.environ
     if "SUBMITIT_LOCAL_GLOBALID" not in env or "LOCAL_RANK" in env:
         return
