@@ -82,7 +82,7 @@ def plate_graph(seed: int = 0):
     return pos, node_type, edges, etype
 
 
-def build(kernel: int):
+def build(kernel: int, checkpoint_blocks: bool = False):
     """The module at the paper's sizes with MaNGO's kernel, and one task batch."""
     from hydra import compose, initialize_config_dir
 
@@ -100,6 +100,7 @@ def build(kernel: int):
                 "preset=paper",
                 "method=mango",
                 f"simulator.hparams.kernel_size={kernel}",
+                f"+simulator.hparams.checkpoint_blocks={str(checkpoint_blocks).lower()}",
             ],
         )
     pos, node_type, edges, etype = plate_graph()
@@ -130,9 +131,9 @@ def build(kernel: int):
     return module, replace(b, context=context, target=target), edges.shape[1]
 
 
-def worker(threads: int, repeats: int, kernel: int) -> dict:
+def worker(threads: int, repeats: int, kernel: int, checkpoint_blocks: bool) -> dict:
     torch.set_num_threads(threads)
-    module, batch, n_edges = build(kernel)
+    module, batch, n_edges = build(kernel, checkpoint_blocks)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     opt = torch.optim.AdamW(module.parameters(), lr=1e-4, weight_decay=1e-4)
 
@@ -164,6 +165,7 @@ def worker(threads: int, repeats: int, kernel: int) -> dict:
         "frames": N_FRAMES,
         "contexts": N_CONTEXT,
         "kernel": kernel,
+        "checkpoint_blocks": checkpoint_blocks,
         **{
             k: {"median": float(np.median(v)), "min": float(min(v)), "max": float(max(v))}
             for k, v in times.items()
@@ -179,17 +181,20 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--kernel", type=int, default=7, help="temporal kernel (MaNGO's code: 7)")
+    ap.add_argument(
+        "--checkpoint-blocks", action="store_true", help="recompute each block in the backward"
+    )
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--worker", type=int, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker is not None:
-        print(json.dumps(worker(a.worker, a.repeats, a.kernel)))
+        print(json.dumps(worker(a.worker, a.repeats, a.kernel, a.checkpoint_blocks)))
         return
     runs = []
     for th in a.threads:  # one process each: peak memory is per process
         out = subprocess.run(
             [sys.executable, __file__, "--worker", str(th), "--repeats", str(a.repeats),
-             "--kernel", str(a.kernel)],
+             "--kernel", str(a.kernel)] + (["--checkpoint-blocks"] if a.checkpoint_blocks else []),
             check=True, capture_output=True, text=True,
         )  # fmt: skip
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))
