@@ -1,8 +1,9 @@
 """The depth pipeline on rendered RGB-D recordings of simulated Trampoline trajectories,
 measured against the true surfaces.
 
-Each trajectory (the ``small`` preset's sheet, parameters drawn as for the test split with
-balls of 40 mm and more, the sizes of the paper's real balls) is simulated, its observed
+Each trajectory (the scene's full 25 x 25 sheet and 162-node ball at the ``small`` preset's
+cloud sizes, parameters drawn as for the test split with balls of 40 mm and more, the sizes
+of the paper's real balls) is simulated, its observed
 frames are rendered by the Trampoline's RGB-D rig (``peach_plugins.scenes.trampoline.rgbd``)
 and run through ``peach.depth.process_recording`` under three conditions:
 
