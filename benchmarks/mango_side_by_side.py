@@ -100,7 +100,7 @@ def build(kernel: int, checkpoint_blocks: bool = False):
                 "preset=paper",
                 "method=mango",
                 f"simulator.hparams.kernel_size={kernel}",
-                f"+simulator.hparams.checkpoint_blocks={str(checkpoint_blocks).lower()}",
+                f"++simulator.hparams.checkpoint_blocks={str(checkpoint_blocks).lower()}",
             ],
         )
     pos, node_type, edges, etype = plate_graph()
