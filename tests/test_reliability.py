@@ -74,8 +74,9 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tiny_data, uninterrupted
     a = json.loads((uninterrupted / "metrics.json").read_text())
     b = json.loads((tmp_path / "metrics.json").read_text())
     assert b["train"]["resumed_from_step"] == killed_at and b["train"]["steps"] == 30
-    # the wall time counts the killed segment (up to its checkpoint) and this one
-    assert before < b["train"]["wall_s"] <= before + b["train"]["segment_wall_s"]
+    # the wall time counts the killed segment (up to its checkpoint) and this one; both
+    # figures are rounded to 0.01 s on their own, so their sum may differ by one such step
+    assert before < b["train"]["wall_s"] <= before + b["train"]["segment_wall_s"] + 0.01
 
     def results(m: dict) -> dict:  # all but the timings and where the run resumed
         return {k: v for k, v in m.items() if k not in ("speed", "train", "run")} | {
