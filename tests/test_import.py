@@ -84,6 +84,25 @@ def test_a_model_trains_on_an_imported_dataset(exported, tmp_path):
     assert m["scene"] == "my_block" and all(np.isfinite(list(m["test"]["rollout_mse"].values())))
 
 
+@pytest.mark.parametrize("keep_bytes", [None, 0])
+def test_each_file_is_read_once_unless_the_import_is_large(exported, tmp_path, monkeypatch,
+                                                          keep_bytes):  # fmt: skip
+    """Without ``sdf_box`` the scene's bounds need a first pass over every trajectory; what
+    it read is reused for writing up to ``KEEP_BYTES``, beyond which files are read again."""
+    if "xdmf" in exported.name:
+        pytest.skip("the reading is the same for both formats")
+    from peach.data import importer
+
+    reads = []
+    real = importer.read_series
+    monkeypatch.setattr(importer, "read_series", lambda tr, dim: reads.append(tr) or real(tr, dim))
+    if keep_bytes is not None:
+        monkeypatch.setattr(importer, "KEEP_BYTES", keep_bytes)
+    assert _import(exported, tmp_path / "data") == 0
+    n = sum(len(t) for ts in read_manifest(exported).tasks.values() for _, t in ts)
+    assert len(reads) == (n if keep_bytes is None else 2 * n)
+
+
 def _manifest(tmp_path, **change):
     m = {
         "name": "mine",

@@ -56,13 +56,13 @@ def _main(cfg: DictConfig) -> float | None:
         adopt_submitit_local_tasks,
         check_task_count,
         external_launcher,
+        world_size,
     )
 
     run_dir = Path(HydraConfig.get().runtime.output_dir)
     multirun = HydraConfig.get().mode.name == "MULTIRUN"
     adopt_submitit_local_tasks()
-    world = int(cfg.trainer.devices) * int(cfg.trainer.get("num_nodes", 1))
-    if multirun and world > 1 and not external_launcher():
+    if multirun and world_size(cfg) > 1 and not external_launcher():
         print(
             "peach-train: error: a -m sweep with trainer.devices x trainer.num_nodes > 1 needs "
             "its processes started by torchrun or SLURM (docs/cluster.md): Lightning would "

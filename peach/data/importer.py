@@ -16,7 +16,7 @@ import numpy as np
 import peach
 from peach.data.format import check_trajectory, root_attrs, split_path, task_name, traj_name
 from peach.data.generate import prepare_data_dir, traj_rng
-from peach.data.mesh_file import points_in_dim, read_mesh, triangles
+from peach.data.mesh_file import meshio_errors, points_in_dim, read_mesh, triangles
 from peach.errors import DataError
 from peach.fem.mesh import boundary_edges
 from peach.sensing import Camera2D, Camera3D, sensed_record
@@ -203,15 +203,13 @@ def read_series(traj: Trajectory, dim: int) -> dict[str, np.ndarray]:
         if displacement is None:
             raise _fail(traj.where, "an XDMF series needs `displacement:` (its point-data "
                         "field of node displacements) in the manifest")  # fmt: skip
-        try:
-            with meshio.xdmf.TimeSeriesReader(traj.files[0]) as r:
-                points, cell_blocks = r.read_points_cells()
-                for k in range(r.num_steps):
-                    frames.append((points, r.read_data(k)[1]))
-        except (Exception, SystemExit) as exc:
-            raise _fail(
-                f"{traj.where} ({traj.files[0]})", f"meshio cannot read it ({exc})"
-            ) from None
+        with (
+            meshio_errors(traj.files[0], f"{traj.where} ({traj.files[0]})"),
+            meshio.xdmf.TimeSeriesReader(traj.files[0]) as r,
+        ):
+            points, cell_blocks = r.read_points_cells()
+            for k in range(r.num_steps):
+                frames.append((points, r.read_data(k)[1]))
     else:
         for f in traj.files:
             m = read_mesh(f, f"{traj.where} ({f})")
@@ -303,16 +301,28 @@ def sense(
     return out
 
 
-def _box(spec: ImportSpec) -> tuple[np.ndarray, np.ndarray]:
+# records read for the scene's bounds are kept for writing up to this size, so that a small
+# import reads every file once; a larger one reads the rest again rather than hold it all
+KEEP_BYTES = 512 * 2**20
+
+
+def _box(spec: ImportSpec, kept: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The SDF box: the manifest's ``sdf_box``, else every frame of every trajectory padded
+    by 10 %. Fills ``kept`` with the records it read, keyed ``(split, task, traj)``."""
     if "sdf_box" in spec.sensing:
         lo, hi = (np.asarray(b, np.float64) for b in spec.sensing["sdf_box"])
         return lo, hi
     lo, hi = np.full(spec.dim, np.inf), np.full(spec.dim, -np.inf)
-    for tasks in spec.tasks.values():  # every frame of every trajectory, padded by 10 %
-        for _, trajs in tasks:
-            for tr in trajs:
-                pos = read_series(tr, spec.dim)["mesh_pos"]
+    size = 0
+    for split, tasks in spec.tasks.items():
+        for i, (_, trajs) in enumerate(tasks):
+            for j, tr in enumerate(trajs):
+                rec = read_series(tr, spec.dim)
+                pos = rec["mesh_pos"]
                 lo, hi = np.minimum(lo, pos.min((0, 1))), np.maximum(hi, pos.max((0, 1)))
+                size += sum(v.nbytes for v in rec.values())
+                if size <= KEEP_BYTES:
+                    kept[split, i, j] = rec
     pad = 0.1 * (hi - lo)
     return lo - pad, hi + pad
 
@@ -331,7 +341,8 @@ def import_dataset(
     if exist:
         raise DataError(f"{', '.join(exist)} exist(s): delete them or choose another preset=")
     prepare_data_dir(data_dir)
-    box = _box(spec)
+    kept: dict = {}
+    box = _box(spec, kept)
     cameras = _cameras(spec.sensing, spec.dim, *box)
     units = [
         (s, i, j)
@@ -348,7 +359,7 @@ def import_dataset(
     try:  # every split is written before any is renamed: a bad trajectory leaves nothing
         for split, tasks in spec.tasks.items():
             paths[split].parent.mkdir(parents=True, exist_ok=True)
-            _write(tmps[split], spec, split, tasks, preset, seed, box, cameras, bar)
+            _write(tmps[split], spec, split, tasks, preset, seed, box, cameras, kept, bar)
         for split, tmp in tmps.items():
             os.replace(tmp, paths[split])
     finally:
@@ -359,7 +370,7 @@ def import_dataset(
     return paths
 
 
-def _write(tmp, spec, split, tasks, preset, seed, box, cameras, bar) -> None:
+def _write(tmp, spec, split, tasks, preset, seed, box, cameras, kept, bar) -> None:
     with h5py.File(tmp, "w") as f:
         f.attrs.update(
             root_attrs(
@@ -378,8 +389,8 @@ def _write(tmp, spec, split, tasks, preset, seed, box, cameras, bar) -> None:
             g = f.create_group(task_name(i))
             g.attrs["params"] = params
             for j, tr in enumerate(trajs):
-                rec = sense(read_series(tr, spec.dim), spec, box, cameras,
-                            traj_rng(seed, split, i, j), tr.where)  # fmt: skip
+                rec = kept.pop((split, i, j), None) or read_series(tr, spec.dim)
+                rec = sense(rec, spec, box, cameras, traj_rng(seed, split, i, j), tr.where)
                 check_trajectory(rec, spec.dim, tr.where)
                 tg = g.create_group(traj_name(j))
                 for key, value in rec.items():

@@ -3,6 +3,8 @@ dataset importer (one file per frame) and ``peach-simulate`` (initial states).""
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -10,15 +12,25 @@ import numpy as np
 from peach.errors import DataError
 
 
+@contextmanager
+def meshio_errors(path: Path, where: str) -> Iterator[None]:
+    """Turn whatever meshio raises while reading ``path`` into a ``DataError`` naming
+    ``where``."""
+    try:
+        yield
+    except DataError:
+        raise
+    except (Exception, SystemExit) as exc:  # meshio exits on some unreadable files
+        why = f"not a {path.suffix} file it reads" if isinstance(exc, SystemExit) else exc
+        raise DataError(f"{where}: meshio cannot read it ({why})") from None
+
+
 def read_mesh(path: Path, where: str):
     """``meshio.read(path)``; a file meshio cannot read raises ``DataError`` naming ``where``."""
     import meshio
 
-    try:
+    with meshio_errors(path, where):
         return meshio.read(path)
-    except (Exception, SystemExit) as exc:  # meshio exits on some unreadable files
-        why = f"not a {path.suffix} file it reads" if isinstance(exc, SystemExit) else exc
-        raise DataError(f"{where}: meshio cannot read it ({why})") from None
 
 
 def triangles(cell_blocks, where: str) -> np.ndarray:

@@ -14,6 +14,11 @@ from peach.training.ema import ema_callback
 DDP_TIMEOUT = timedelta(hours=4)
 
 
+def world_size(cfg: DictConfig) -> int:
+    """How many data-parallel processes the config asks for: devices per node x nodes."""
+    return int(cfg.trainer.devices) * int(cfg.trainer.get("num_nodes", 1))
+
+
 def adopt_submitit_local_tasks() -> None:
     """Inside a ``submitit_local`` job with several tasks, name each task's rank the way
     Lightning reads it (``LOCAL_RANK``, ``NODE_RANK``, a shared ``MASTER_PORT``), so the tasks
@@ -40,7 +45,7 @@ def check_task_count(cfg: DictConfig) -> None:
     if "SUBMITIT_LOCAL_GLOBALID" not in os.environ:
         return
     tasks = int(os.environ.get("SUBMITIT_LOCAL_NTASKS", "1"))
-    world = int(cfg.trainer.devices) * int(cfg.trainer.get("num_nodes", 1))
+    world = world_size(cfg)
     if tasks != world:
         raise ConfigError(
             f"hydra.launcher.tasks_per_node={tasks} but trainer.devices x trainer.num_nodes = "
@@ -68,8 +73,7 @@ def global_rank(cfg: DictConfig) -> int:
 
 def _strategy(cfg: DictConfig):
     name = str(cfg.trainer.get("strategy", "auto"))
-    world = int(cfg.trainer.devices) * int(cfg.trainer.get("num_nodes", 1))
-    if name == "ddp" or (name == "auto" and world > 1):
+    if name == "ddp" or (name == "auto" and world_size(cfg) > 1):
         from lightning.pytorch.strategies import DDPStrategy
 
         return DDPStrategy(timeout=DDP_TIMEOUT)  # gloo on CPU, NCCL on GPU
