@@ -104,7 +104,8 @@ class MessagePassingBlock(nn.Module):
         w_e, w_src, w_dst = self.edge_in.weight.split(W, dim=1)
         # [e, h_src, h_dst] @ W^T = e @ W_e^T + (h @ W_src^T)[src] + (h @ W_dst^T)[dst]
         pair = gather_pair_sum(F.linear(h, w_src, self.edge_in.bias), F.linear(h, w_dst), graph)
-        z = torch.mm(e.reshape(-1, W), w_e.t()).add_(pair.view(-1, W))  # [E' * T, W]
+        # the gather's sum is the product's addend: one pass over [E' * T, W], not two
+        z = torch.addmm(pair.view(-1, W), e.reshape(-1, W), w_e.t())  # [E' * T, W]
         # residual added in place: LayerNorm's backward does not need its output
         e = self.edge_norm(self.edge_tail(z)).add_(e.reshape(-1, W)).view_as(e)
 
