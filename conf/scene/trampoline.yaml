@@ -6,12 +6,18 @@ mgn_noise: 5.0e-4     # MeshGraphNets training noise (normalised coordinates; pa
 collider_radius: 1.0  # ball-sheet graph edges: in-plane footprint + this many median edge lengths
 
 
-# Sizes that differ from the preset's table (conf/preset/<preset>.yaml), set by hand (no
-# sizing sweep on this scene yet): the small data's graph has 407 nodes (13 x 13 sheet +
-# 42-node ball; ~4x the block) and trains with one task per batch (ms per step in
-# docs/scenes/trampoline.md).
+# Sizes that differ from the preset's table (conf/preset/<preset>.yaml). The small data's
+# graph has 407 nodes (13 x 13 sheet + 42-node ball; ~4x the block) and trains with one task
+# per batch. The schedule is the Deforming Block's recipe with 5-frame time patches (the
+# 25-frame drop in 5 latent frames), chosen by Oracle / No Context probes
+# (docs/results/benchmark.md, Trampoline).
 sizes:
   small:
     batch_size: 1
     max_val_targets: 1
     points_per_frame: 256
+    simulator_time_patch: 5
+    max_steps: 6000
+    val_every: 500
+    lr: 2.0e-3
+    ema_decay: 0.998
