@@ -161,6 +161,34 @@ def test_every_file_is_written(report):
     assert "diverged" not in stab and "noise" not in stab and "###" not in stab
 
 
+def test_paper_comparison_sets_our_ratios_beside_the_papers(tmp_path):
+    # seed 1 has three times seed 0's MSE, so every per-seed ratio equals the ratio of means
+    base = {"peach": 1e-3, "oracle": 0.5e-3, "no_context": 1e-2}
+    for method, mse in base.items():
+        for seed in (0, 1):
+            d = tmp_path / "runs" / f"{method}_seed{seed}"
+            aux = "both" if method == "peach" else "none"
+            _write_run(d, "deforming_block", method, aux, seed, mse * (1 + 2 * seed), SPEED[method])
+    rep = build_report([tmp_path / "runs"], tmp_path / "out")
+    md = (tmp_path / "out" / "paper_comparison.md").read_text()
+    # PEACH's seeds (1e-3, 3e-3) lie below No Context's (1e-2, 3e-2): 1/10, paper 1/35
+    assert _cell(md, "PEACH / No Context", "ours") == "1/10 (1/10 to 1/10, n=2)"
+    assert _cell(md, "PEACH / No Context", "paper") == "1/35"
+    assert _cell(md, "PEACH / No Context", "order (ours)") == "below, as in the paper"
+    # PEACH (1e-3, 3e-3) against the Oracle (0.5e-3, 1.5e-3): the seed ranges overlap
+    assert _cell(md, "PEACH / Oracle", "ours") == "2 (2 to 2, n=2)"
+    assert _cell(md, "PEACH / Oracle", "paper") == "1.13"
+    assert _cell(md, "PEACH / Oracle", "order (ours)") == "overlap: not ordered"
+    assert "PSTNet" not in md  # ratios need both methods' runs
+    assert rep.sections["paper_comparison"].files[1].read_bytes()[:4] == b"\x89PNG"
+
+
+def test_paper_comparison_needs_a_scene_of_the_paper(report):
+    index = (report.out / "index.md").read_text()
+    assert "Ours vs. paper: not written — no scene of the paper" in index
+    assert not (report.out / "paper_comparison.md").exists()
+
+
 def test_tables_hold_mean_and_std_over_seeds(report):
     main = (report.out / "main_results.md").read_text()
     # PEACH aux=both, scene_a, C=8: seeds 1e-3 and 3e-3 -> mean 2e-3, sample std sqrt(2)e-3

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from peach.report import plots, sizing, tables
+from peach.report import paper, plots, sizing, tables
 from peach.report.bench import BenchTiming, load_bench, match_bench
 from peach.report.collect import Collection, ReportInputError, collect
 from peach.report.groups import (
@@ -52,6 +52,12 @@ SECTIONS: dict[str, tuple[str, str]] = {
         "Qualitative",
         "predicted against ground-truth meshes of one test trajectory at six frames, and the "
         "context point cloud, per method",
+    ),
+    "paper_comparison": (
+        "Ours vs. paper",
+        "per scene, PEACH / No Context, PEACH / Oracle, PSTNet, GNN and MaNGO / PEACH, "
+        "Oracle (MGN) / Oracle beside the paper's ratios, whether the seeds order them, and "
+        "each method's fraction of diverged rollouts",
     ),
     "sizing": (
         "Sizing",
@@ -182,6 +188,7 @@ def build_report(
             _stability(inp),
             _latent_space(inp),
             _qualitative_section(out, inp.scenes, inp.rows, inp.groups, inp.warnings),
+            _paper_comparison(inp),
             _sizing(inp, ablation_method),
         )
     }
@@ -323,6 +330,37 @@ def _speed_accuracy(
         {"panels": panels},
         lambda png: plots.speed_accuracy(png, panels, sizes),
         tables.speed_accuracy(panels),
+    )
+
+
+def _paper_comparison(inp: _Inputs) -> Section:
+    panels = []
+    for s in inp.scenes:
+        if s not in paper.PAPER_MSE:
+            continue
+        by_m = {g.key.method: g for g in inp.rows[s]}
+        ratios = [
+            paper.ratio(s, by_m.get(a), by_m.get(b), (a, b))
+            for a, b in paper.RATIOS
+            if a in by_m and b in by_m
+        ]
+        if not ratios:
+            continue
+        diverged = [(g.key.method, g.diverged()) for g in inp.rows[s] if g.diverged().n]
+        panels.append({"scene": s, "ratios": ratios, "diverged": diverged})
+    if not panels:
+        return Section(
+            "paper_comparison",
+            False,
+            f"no scene of the paper ({', '.join(paper.PAPER_MSE)}) has runs of two methods "
+            "that one of its ratios compares",
+        )
+    return _written(
+        "paper_comparison",
+        inp,
+        {"panels": panels},
+        lambda png: plots.paper_comparison(png, panels),
+        tables.paper_comparison(panels),
     )
 
 

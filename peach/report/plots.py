@@ -248,6 +248,55 @@ def ablations(path: Path, panels: list[dict]) -> Colors:
     return dict(colors)
 
 
+def paper_comparison(path: Path, panels: list[dict]) -> Colors:
+    """Per scene, each ratio of ``paper.RATIOS``: ours (filled, in the numerator method's
+    colour, bar from the smallest to the largest single-seed ratio) beside the paper's
+    (hollow), log y, with the line of equal MSE.
+
+    ``panels``: ``{"scene", "ratios": [paper.Ratio, ...]}``.
+    """
+    colors: Colors = defaultdict(set)
+    fig, axes = _figure(len(panels), panel_w=4.6)
+    methods = set()
+    for ax, p in zip(axes, panels, strict=True):
+        extent = []
+        for i, r in enumerate(p["ratios"]):
+            if _positive(r.mean):
+                lo = r.mean - r.low if _positive(r.low) else 0.0
+                hi = r.high - r.mean if _positive(r.high) else 0.0
+                line = ax.errorbar(
+                    i - 0.12,
+                    r.mean,
+                    yerr=[[max(lo, 0.0)], [max(hi, 0.0)]],
+                    fmt="o",
+                    color=method_color(r.num),
+                    capsize=3,
+                )
+                _record(colors, r.num, line.lines[0].get_color())
+                methods.add(r.num)
+                extent += [r.mean, r.low, r.high]
+            if r.paper is not None:
+                ax.plot(i + 0.12, r.paper, "o", mfc="none", color=REFERENCE_COLOR)
+                extent.append(r.paper)
+        ax.axhline(1.0, color=REFERENCE_COLOR, lw=0.8, ls=":")
+        _log_axis(ax, [x for x in extent + [1.0] if _positive(x)])
+        ax.set_xticks(range(len(p["ratios"])))
+        ax.set_xticklabels(
+            [f"{method_label(r.num)} /\n{method_label(r.den)}" for r in p["ratios"]],
+            rotation=40,
+            ha="right",
+            fontsize=7,
+        )
+        ax.set_ylabel("MSE ratio")
+        ax.set_title(scene_label(p["scene"]), fontsize=10)
+        ax.grid(axis="y", which="major", alpha=0.3)
+    handles = _method_handles(methods) + [
+        Line2D([], [], marker="o", ls="", mfc="none", color=REFERENCE_COLOR, label="paper")
+    ]
+    _save(fig, path, handles)
+    return dict(colors)
+
+
 def speed_accuracy(path: Path, panels: list[dict], all_sizes: list[str]) -> Colors:
     """Inference time against MSE (log-log), Pareto front as a step line, FEM reference.
 

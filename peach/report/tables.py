@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 from peach.report.groups import Group, Stat
+from peach.report.paper import Ratio, fmt_fold
 from peach.report.style import (
     augment_label,
     fmt_level,
@@ -471,4 +472,66 @@ def qualitative(panels: list[dict], skipped: list[str]) -> str:
         out.append("\n## Not drawn\n")
         out += [f"- {w}" for w in skipped]
         out.append("")
+    return "\n".join(out)
+
+
+_ORDER_TEXT = {"below": "below", "above": "above", "overlap": "overlap: not ordered"}
+
+
+def _ratio_cell(r: Ratio) -> str:
+    if r.n > 1:
+        return f"{fmt_fold(r.mean)} ({fmt_fold(r.low)} to {fmt_fold(r.high)}, n={r.n})"
+    return f"{fmt_fold(r.mean)} (n={r.n})" if r.n else fmt_fold(r.mean)
+
+
+def _order_cell(r: Ratio) -> str:
+    if r.context is None:
+        return "—"
+    if r.n < 2:
+        return "one seed"
+    text = _ORDER_TEXT[r.order]
+    if r.order != "overlap" and r.paper_order is not None:
+        text += ", as in the paper" if r.order == r.paper_order else ", the paper's reversed"
+    return text
+
+
+def paper_comparison(panels: list[dict]) -> str:
+    out = [
+        "# Ours against the paper: ratios of full-rollout MSE\n",
+        "![ours vs paper](paper_comparison.png)\n",
+        "Each ratio divides the two methods' mean MSE over seeds at the largest context size "
+        "both were tested at; in brackets the smallest and largest ratio of a single seed "
+        "(over the seeds both have). The paper's column is its main table's (C = 8, mean of "
+        "4 seeds). MSE is on each dataset's normalised coordinates, so only ratios compare "
+        "across the two. Order: the numerator's seed range lies below or above the "
+        "denominator's, or the ranges overlap (not ordered).\n",
+    ]
+    for p in panels:
+        out.append(f"## {scene_label(p['scene'])}\n")
+        out.append(
+            md_table(
+                ["ratio", "C", "ours", "paper", "order (ours)"],
+                [
+                    [
+                        f"{method_label(r.num)} / {method_label(r.den)}",
+                        "—" if r.context is None else str(r.context),
+                        _ratio_cell(r),
+                        fmt_fold(r.paper),
+                        _order_cell(r),
+                    ]
+                    for r in p["ratios"]
+                ],
+            )
+        )
+        if p["diverged"]:
+            out.append(
+                "\nFraction of clean test rollouts that diverged (the stability section's "
+                "definition), mean ± std over seeds:\n"
+            )
+            out.append(
+                md_table(
+                    ["method", "diverged fraction"],
+                    [[method_label(m), fmt_ratio(d.mean, d.std, d.n)] for m, d in p["diverged"]],
+                )
+            )
     return "\n".join(out)
