@@ -55,8 +55,8 @@ SECTIONS: dict[str, tuple[str, str]] = {
     ),
     "paper_comparison": (
         "Ours vs. paper",
-        "per scene, PEACH / No Context, PEACH / Oracle, PSTNet, GNN and MaNGO / PEACH, "
-        "Oracle (MGN) / Oracle beside the paper's ratios, whether the seeds order them, and "
+        "per scene, PEACH / No Context, PEACH / Oracle, Oracle / No Context, PSTNet, GNN and "
+        "MaNGO / PEACH, Oracle (MGN) / Oracle beside the paper's ratios, whether the seeds order them, and "
         "each method's fraction of diverged rollouts",
     ),
     "sizing": (
