@@ -346,7 +346,7 @@ def _paper_comparison(inp: _Inputs) -> Section:
         ]
         if not ratios:
             continue
-        diverged = [(g.key.method, g.diverged()) for g in inp.rows[s] if g.diverged().n]
+        diverged = [(g.key.method, d) for g in inp.rows[s] if (d := g.diverged()).n]
         panels.append({"scene": s, "ratios": ratios, "diverged": diverged})
     if not panels:
         return Section(

@@ -90,6 +90,7 @@ class Ratio:
 
 
 def _values(g: Group, c: int) -> dict:
+    """Seed -> MSE at context ``c``, to pair the two groups' runs seed by seed."""
     return {r.seed: r.rollout_mse[c] for r in g.runs if c in r.rollout_mse}
 
 
@@ -102,18 +103,17 @@ def ratio(scene: str, num: Group | None, den: Group | None, names: tuple[str, st
     if not shared:
         return Ratio(*names, None, math.nan, math.nan, math.nan, 0, "overlap", p)
     c = shared[-1]
+    sa, sb = num.mse(c), den.mse(c)  # every run counts, as in the other sections
     a, b = _values(num, c), _values(den, c)
     per_seed = [a[s] / b[s] for s in a if s in b and s is not None and b[s] > 0]
-    mean_a = sum(a.values()) / len(a)
-    mean_b = sum(b.values()) / len(b)
-    if max(a.values()) < min(b.values()):
+    if max(sa.values) < min(sb.values):
         order = "below"
-    elif min(a.values()) > max(b.values()):
+    elif min(sa.values) > max(sb.values):
         order = "above"
     else:
         order = "overlap"
     lo, hi = (min(per_seed), max(per_seed)) if per_seed else (math.nan, math.nan)
-    mean = mean_a / mean_b if mean_b > 0 else math.nan
+    mean = sa.mean / sb.mean if sb.mean > 0 else math.nan
     return Ratio(*names, c, mean, lo, hi, len(per_seed), order, p)
 
 
