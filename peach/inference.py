@@ -46,6 +46,14 @@ class Model:
     scene: str | None
     collider_radius: float
     checkpoint: Path
+    compiled: bool = False  # rollouts through torch.compile (``load(..., compile=True)``)
+
+    def __post_init__(self) -> None:
+        self._rollout = self.module.simulator.rollout
+        if self.compiled:
+            from peach.compiled import compiled_rollout
+
+            self._rollout = compiled_rollout(self.module.simulator)
 
     @property
     def spec(self) -> ModelSpec:
@@ -132,7 +140,10 @@ class Model:
         progress: bool = False,
     ) -> np.ndarray:
         """Rollouts ``[B, T, N, D]`` (world units) of B initial states, all of the same mesh
-        size; states of different sizes are simulated one batch each (call per size)."""
+        size; states of different sizes are simulated one batch each (call per size).
+
+        A compiled model pads the last batch to ``batch_size`` with copies of its last
+        state (dropped from the result), so that every batch has the compiled shape."""
         from tqdm import tqdm
 
         states = [states] if isinstance(states, dict) else list(states)
@@ -145,11 +156,15 @@ class Model:
         out = []
         for k in tqdm(range(0, len(recs), batch_size), disable=not progress, unit="batch"):
             chunk = recs[k : k + batch_size]
+            pad = batch_size - len(chunk) if self.compiled else 0
             target = collate_targets(
-                [target_sample(r, self.stats, self.collider_radius) for r in chunk]
+                [
+                    target_sample(r, self.stats, self.collider_radius)
+                    for r in chunk + chunk[-1:] * pad
+                ]
             )
-            z = None if latent is None else latent.reshape(1, -1).expand(len(chunk), -1)
-            pred = self.module.simulator.rollout(target, z).double().numpy()
+            z = None if latent is None else latent.reshape(1, -1).expand(len(chunk) + pad, -1)
+            pred = self._rollout(target, z).double().numpy()
             for b, r in enumerate(chunk):
                 n = r["node_type"].shape[0]
                 out.append((pred[b, :, :n] * scale + mean).astype(np.float32))
@@ -202,11 +217,13 @@ class Model:
         return rec
 
 
-def load(checkpoint: str | Path, config: str | Path | None = None) -> Model:
+def load(checkpoint: str | Path, config: str | Path | None = None, compile: bool = False) -> Model:
     """A trained model from ``checkpoint`` (verified, loaded with ``weights_only=True``).
 
     The scene and its collider radius come from the run's ``config.yaml`` (found beside the
-    ``checkpoints/`` folder, or given as ``config``)."""
+    ``checkpoints/`` folder, or given as ``config``). ``compile=True`` runs rollouts through
+    ``torch.compile`` (``peach.compiled``): faster per rollout once compiled, about a minute
+    to compile each batch and mesh size."""
     from peach.training.checkpoint import load_checkpoint
     from peach.training.module import PeachModule
 
@@ -222,7 +239,7 @@ def load(checkpoint: str | Path, config: str | Path | None = None) -> Model:
     cfg = yaml.safe_load(cfg_path.read_text()) if cfg_path.exists() else {}
     scene = (cfg.get("scene") or {}).get("name")
     radius = float((cfg.get("scene") or {}).get("collider_radius", 1.0))
-    return Model(module, scene, radius, path)
+    return Model(module, scene, radius, path, compiled=compile)
 
 
 def contexts_from_file(path: str | Path, task: int = 0, n: int = 8) -> list[Record]:

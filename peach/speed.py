@@ -115,20 +115,36 @@ def matmul_rate(repeats: int = 5) -> float:
     return 2 * m * k * n / float(np.median(ts)) / 1e9
 
 
-def rollout_gflops(module, batch, latent) -> float:
-    """Matmul/convolution operations of one rollout (torch's FlopCounterMode), in GFLOP."""
+def _gflops(fn: Callable[[], object]) -> float:
     from torch.utils.flop_counter import FlopCounterMode
 
     with FlopCounterMode(display=False) as fc:
-        module.simulator.rollout(batch.target, latent)
+        fn()
     return fc.get_total_flops() / 1e9
 
 
+def rollout_gflops(module, batch, latent) -> float:
+    """Matmul/convolution operations of one rollout (torch's FlopCounterMode), in GFLOP."""
+    return _gflops(lambda: module.simulator.rollout(batch.target, latent))
+
+
+def encode_gflops(module, batch) -> float:
+    """Matmul/convolution/attention operations of one encoding (FlopCounterMode), in GFLOP."""
+    return _gflops(lambda: module.encode(batch))
+
+
 def measure(
-    module, w: Workload, repeats: int = 7, batches: Sequence[int] = BATCHES, train_batch: int = 2
+    module,
+    w: Workload,
+    repeats: int = 7,
+    batches: Sequence[int] = BATCHES,
+    train_batch: int = 2,
+    compile_rollout: bool = False,
 ) -> dict:
     """Encode (C = 1..8), rollout per trajectory (per batch size), training step; alternating
-    ``repeats`` rounds after one warm-up round."""
+    ``repeats`` rounds after one warm-up round. ``compile_rollout`` times the rollouts through
+    ``torch.compile`` (``peach.compiled``); the warm-up round then holds the compilation, which
+    ``rollout_first_call_ms`` reports."""
     with_sdf = "sdf" in module.aux
     with_mesh = module.encoder.consumes == "mesh"
     enc_batches = {c: _batch(w, c, 1, False, with_mesh) for c in CONTEXTS}
@@ -143,10 +159,16 @@ def measure(
     with torch.no_grad():
         _, latent1 = module.encode(enc_batches[1])
 
+    roll_fn = module.simulator.rollout
+    if compile_rollout:
+        from peach.compiled import compiled_rollout
+
+        roll_fn = compiled_rollout(module.simulator)
+
     @torch.no_grad()
     def rollout(b: int) -> None:
         z = None if latent1 is None else latent1.expand(b, -1)
-        module.simulator.rollout(roll_batches[b].target, z)
+        roll_fn(roll_batches[b].target, z)
 
     def step() -> None:
         module.train()
@@ -160,26 +182,38 @@ def measure(
     jobs["train_step"] = step
     module.eval()
     times: dict[str, list[float]] = {k: [] for k in jobs}
+    first: dict[str, float] = {}
     for r in range(repeats + 1):
         for k, fn in jobs.items():
             t0 = time.perf_counter()
             fn()
             if r:  # round 0 warms up
                 times[k].append(time.perf_counter() - t0)
-    z1 = None if latent1 is None else latent1
-    gflop = rollout_gflops(module, roll_batches[1], z1)
-    roll1 = float(np.median(times["rollout_1"]))
+            else:
+                first[k] = time.perf_counter() - t0
+    one = roll_batches.get(1) or _batch(w, 1, 1, False, with_mesh)
+    gflop = rollout_gflops(module, one, latent1)  # one trajectory
+    b0 = min(batches)  # the rate at the smallest batch timed
+    roll1 = float(np.median(times[f"rollout_{b0}"])) / b0
+    enc_gflop = {c: encode_gflops(module, enc_batches[c]) for c in (1, max(CONTEXTS))}
     return {
         "encode_ms": {str(c): _summary(times[f"encode_{c}"])["median"] for c in CONTEXTS},
+        "encode_gflops": {str(c): round(g, 4) for c, g in enc_gflop.items()},
+        "encode_gflops_per_s": {
+            str(c): round(g / float(np.median(times[f"encode_{c}"])), 2)
+            for c, g in enc_gflop.items()
+        },
         "encode_ms_spread": {str(c): _summary(times[f"encode_{c}"]) for c in CONTEXTS},
         "rollout_ms_per_trajectory": {
             str(b): round(float(np.median(times[f"rollout_{b}"])) * 1e3 / b, 3) for b in batches
         },
         "rollout_ms_spread": {str(b): _summary(times[f"rollout_{b}"]) for b in batches},
+        "rollout_compiled": compile_rollout,
+        "rollout_first_call_ms": {str(b): round(first[f"rollout_{b}"] * 1e3, 1) for b in batches},
         "train_step_ms": _summary(times["train_step"]),
         "train_batch": train_batch,
         "rollout_gflops": round(gflop, 4),
-        "rollout_gflops_per_s": round(gflop / roll1, 2),
+        "rollout_gflops_per_s": round(gflop / roll1, 2),  # at batch min(batches)
         "matmul_gflops_per_s": round(matmul_rate(), 2),
         "peak_rss_mb": round(_rss_mb(), 1),
     }

@@ -26,6 +26,7 @@ def test_bench_writes_the_figures(tmp_path):
     positive = [*r["encode_ms"].values(), *r["rollout_ms_per_trajectory"].values()]
     positive += [r["fem_ms_per_trajectory"], r["rollout_gflops"], r["matmul_gflops_per_s"]]
     assert all(v > 0 for v in positive)
+    assert r["encode_gflops"]["8"] > r["encode_gflops"]["1"] > 0
     assert r["train_step_ms"]["min"] <= r["train_step_ms"]["median"] <= r["train_step_ms"]["max"]
     assert r["shapes"]["frames"] == 12 and r["by_threads"]["1"]["encode_ms"] == r["encode_ms"]
 
@@ -33,3 +34,27 @@ def test_bench_writes_the_figures(tmp_path):
 def test_bench_refuses_bad_arguments(tmp_path):
     p = run_cli("peach-bench", "--size", "tiny", "--repeats", "0", check=False)
     assert p.returncode == 2 and "--repeats, --threads and --batches must be >= 1" in p.stderr
+
+
+def test_bench_times_compiled_rollouts(tmp_path):
+    out = tmp_path / "c.json"
+    run_cli(
+        "peach-bench",
+        "--size",
+        "tiny",
+        "--threads",
+        "1",
+        "--repeats",
+        "1",
+        "--batches",
+        "2",
+        "--fem-trajectories",
+        "1",
+        "--compile",
+        "--json",
+        str(out),
+    )
+    r = json.loads(out.read_text())
+    assert r["rollout_compiled"] is True and set(r["rollout_ms_per_trajectory"]) == {"2"}
+    # the warm-up call compiles: it is slower than the timed call
+    assert r["rollout_first_call_ms"]["2"] > 2 * r["rollout_ms_per_trajectory"]["2"]

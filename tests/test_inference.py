@@ -54,6 +54,18 @@ def test_api_reproduces_the_evaluated_rollout(tiny_data, tiny_model):
     np.testing.assert_allclose(model.simulate(blind, z)[0], traj[0], atol=1e-6)
 
 
+def test_compiled_rollouts_match_the_eager_ones(tiny_data, tiny_model):
+    """``compile=True`` gives the eager rollouts; the padded last batch leaves no trace."""
+    ckpt = tiny_model / "checkpoints" / "best.ckpt"
+    eager, compiled = peach.load(ckpt), peach.load(ckpt, compile=True)
+    z = eager.encode(contexts_from_file(_test_file(tiny_data), 0, 2))
+    states = states_from_file(_test_file(tiny_data), 0, [0, 1, 2])
+    ref = eager.simulate(states, z, batch_size=2)
+    out = compiled.simulate(states, z, batch_size=2)
+    assert out.shape == ref.shape == (3, *ref.shape[1:])
+    np.testing.assert_allclose(out, ref, atol=1e-5)
+
+
 def test_api_refuses_inputs_that_do_not_fit(tiny_data, tiny_model):
     model = peach.load(tiny_model / "checkpoints" / "best.ckpt")
     ctx = contexts_from_file(_test_file(tiny_data), 0, 2)
@@ -160,6 +172,7 @@ def test_peach_simulate_reads_a_meshio_file(tiny_data, tiny_model, tmp_path):
         (["checkpoint=/nope.ckpt", "mesh=x", "out=o"], "no such checkpoint file"),
         (["checkpoint=c", "mesh=x", "out=o", "format=obj"], "format=obj: expected one of"),
         (["checkpoint=c", "mesh=x", "out=o", "colour=red"], "unknown option 'colour'"),
+        (["checkpoint=c", "mesh=x", "out=o", "compile=yes"], "compile=yes: expected true or false"),
     ],
 )
 def test_peach_simulate_bad_arguments(args, expect, capsys):

@@ -114,13 +114,14 @@ def test_gradients_reach_all_parameters():
 def test_fps_backends_give_the_same_encoding():
     batch = _batch()
     outs = []
-    for backend in ("fpsample", "torch"):
+    for backend in ("fpsample", "numpy", "torch"):
         enc, _, _ = _models(points_per_frame=40, fps_backend=backend)
         enc.eval()
         with torch.no_grad():
             outs.append(enc(batch))
-    torch.testing.assert_close(outs[0].latents, outs[1].latents)
-    torch.testing.assert_close(outs[0].token_pos, outs[1].token_pos)
+    for other in outs[1:]:
+        torch.testing.assert_close(outs[0].latents, other.latents)
+        torch.testing.assert_close(outs[0].token_pos, other.token_pos)
 
 
 def test_no_context_encoder():
@@ -226,7 +227,7 @@ def _fps_reference(points: np.ndarray, n: int, start: int) -> np.ndarray:
     return np.array(out)
 
 
-@pytest.mark.parametrize("backend", ["fpsample", "torch"])
+@pytest.mark.parametrize("backend", ["fpsample", "numpy", "torch"])
 @pytest.mark.parametrize("dim", [3, 4])
 def test_fps_matches_brute_force(backend, dim):
     torch.manual_seed(dim)

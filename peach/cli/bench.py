@@ -37,6 +37,11 @@ def _parser() -> argparse.ArgumentParser:
         "--batches", type=int, nargs="+", default=[1, 16, 64], help="rollout batch sizes"
     )
     p.add_argument("--fem-trajectories", type=int, default=3)
+    p.add_argument(
+        "--compile",
+        action="store_true",
+        help="time the rollouts through torch.compile (the warm-up round compiles)",
+    )
     p.add_argument("--json", default=None, metavar="FILE", help="write the figures to FILE")
     p.add_argument("overrides", nargs="*", help="peach-train config overrides (key=value)")
     return p
@@ -124,7 +129,12 @@ def main(argv: list[str] | None = None) -> int:
     for t in args.threads:
         torch.set_num_threads(t)
         result["by_threads"][str(t)] = measure(
-            module, w, args.repeats, batches=args.batches, train_batch=batch_size
+            module,
+            w,
+            args.repeats,
+            batches=args.batches,
+            train_batch=batch_size,
+            compile_rollout=args.compile,
         )
     first = result["by_threads"][str(args.threads[0])]
     result |= {"threads": args.threads[0], **first}

@@ -1,5 +1,6 @@
 """``peach-simulate checkpoint=<ckpt> context=<file|folder> mesh=<file|folder> out=<dir>
-[format=vtu,xdmf,glb,gif] [task=0] [n_context=8] [mesh_task=..] [mesh_traj=8,9]``
+[format=vtu,xdmf,glb,gif] [task=0] [n_context=8] [mesh_task=..] [mesh_traj=8,9]
+[batch_size=16] [compile=false]``
 
 Encodes the context observations once, simulates every initial state, and writes each
 rollout in the requested formats plus ``predictions.npz`` (all rollouts as arrays).
@@ -7,6 +8,8 @@ rollout in the requested formats plus ``predictions.npz`` (all rollouts as array
 - ``context``: a dataset file (``.h5``: the first ``n_context`` trajectories of ``task``), an
   ``.npz`` with ``pc_pos`` [K, P, D], ``pc_frames`` [K] (and ``pc_type`` [K, P]), or a folder
   of such ``.npz`` files (one per context trajectory).
+- ``compile=true``: rollouts through ``torch.compile`` (needs a C++ compiler): faster per
+  batch once compiled, about a minute to compile; worth it for many initial states.
 - ``mesh``: a dataset file (trajectories ``mesh_traj`` of ``mesh_task``: the initial state,
   the colliders' paths and the loads), or a file meshio reads (point data ``node_type``
   required), or a folder of such files.
@@ -36,6 +39,7 @@ OPTIONS = {
     "batch_size": "16",
     "params": None,
     "progress": "true",
+    "compile": "false",
 }
 REQUIRED = ("checkpoint", "mesh", "out")
 
@@ -52,6 +56,7 @@ def parse_args(argv: list[str]) -> dict[str, str | None]:
         if v is not None and (not v.isdigit() or (k == "batch_size" and int(v) < 1)):
             raise ConfigError(f"{k}={v}: expected a non-negative integer")
     check_bool(opts, "progress")
+    check_bool(opts, "compile")
     return opts
 
 
@@ -114,7 +119,7 @@ def run(opts: dict) -> dict:
     from peach.export import export
 
     torch.set_num_threads(1)
-    model = peach.load(opts["checkpoint"])
+    model = peach.load(opts["checkpoint"], compile=opts["compile"] == "true")
     task = int(opts["task"])
     n = int(opts["n_context"]) if opts["n_context"] else None
     contexts, dt = (

@@ -20,6 +20,11 @@ try:
 except ImportError:  # the torch loop gives the same picks
     fpsample = None
 
+# From this many clouds on, the batched numpy FPS beats one fpsample call per cloud on the CPU
+# (measured for 1-104 clouds of 256-1664 points in 2-4 dims, 45-256 picks: a tie at ~13,
+# numpy ~2x faster from ~50; docs/results/speed.md).
+NUMPY_FPS_MIN_CLOUDS = 16
+
 # Elements of one [G, chunk, N] distance block in ``knn`` (16 Mi floats = 64 MB).
 KNN_MAX_ELEMENTS = 1 << 24
 
@@ -57,6 +62,31 @@ def _fps_torch(points: Tensor, n: int, start: Tensor) -> Tensor:
     return out
 
 
+def _fps_numpy(points: Tensor, n: int, start: Tensor) -> Tensor:
+    """Batched exact FPS in numpy, coordinate-major so that every step is a few contiguous
+    passes over all G clouds at once: ``[G, N, F] -> [G, n]``. For many small clouds (the
+    per-frame subsampling of C contexts) this beats one fpsample call per cloud ~2x."""
+    x = points.detach().to("cpu", torch.float32).numpy()
+    g, n_pts, f = x.shape
+    xt = np.ascontiguousarray(x.transpose(2, 0, 1))  # [F, G, N]
+    out = np.empty((g, n), np.int64)
+    rows = np.arange(g)
+    min_d = np.full((g, n_pts), np.inf, np.float32)
+    d, tmp = np.empty_like(min_d), np.empty_like(min_d)
+    cur = start.cpu().numpy().astype(np.int64)
+    for k in range(n):
+        out[:, k] = cur
+        np.subtract(xt[0], xt[0][rows, cur][:, None], out=d)
+        np.multiply(d, d, out=d)
+        for j in range(1, f):
+            np.subtract(xt[j], xt[j][rows, cur][:, None], out=tmp)
+            np.multiply(tmp, tmp, out=tmp)
+            d += tmp
+        np.minimum(min_d, d, out=min_d)
+        cur = min_d.argmax(axis=1)
+    return torch.from_numpy(out).to(points.device)
+
+
 def _fps_fpsample(points: Tensor, n: int, start: Tensor) -> Tensor:
     arr = points.detach().to("cpu", torch.float32).numpy()
     starts = start.tolist()
@@ -73,8 +103,10 @@ def farthest_point_sample(
     """Exact FPS of ``n`` points per cloud: ``points [G, N, F] -> [G, n]`` int64.
 
     ``start`` [G] is the first pick (default: nearest to the centroid, see module doc).
-    ``backend``: ``"fpsample"`` (numpy/Rust, one call per cloud; the default on CPU),
-    ``"torch"`` (batched loop over picks; the default on other devices) or ``"auto"``.
+    ``backend``: ``"fpsample"`` (Rust, one call per cloud), ``"numpy"`` (one batched loop
+    over the picks), ``"torch"`` (the same loop in torch; the default off the CPU) or
+    ``"auto"``: on the CPU, numpy for ``NUMPY_FPS_MIN_CLOUDS`` clouds or more, fpsample
+    below (where it is installed). All give the same picks.
     With fewer than ``n`` points, all points come first (FPS order) and then repeat cyclically.
     """
     if points.dim() != 3:
@@ -88,7 +120,12 @@ def farthest_point_sample(
         start = fps_start_index(points)
     m = min(n, n_pts)
     if backend == "auto":
-        backend = "fpsample" if points.device.type == "cpu" and fpsample is not None else "torch"
+        if points.device.type != "cpu":
+            backend = "torch"
+        elif g >= NUMPY_FPS_MIN_CLOUDS or fpsample is None:
+            backend = "numpy"
+        else:
+            backend = "fpsample"
     if g == 0:
         out = torch.empty(0, m, dtype=torch.long, device=points.device)
     elif m == 1:
@@ -99,6 +136,8 @@ def farthest_point_sample(
         out = _fps_fpsample(points, m, start)
     elif backend == "torch":
         out = _fps_torch(points, m, start)
+    elif backend == "numpy":
+        out = _fps_numpy(points, m, start)
     else:
         raise ValueError(f"unknown FPS backend {backend!r}")
     if m < n:
