@@ -143,7 +143,8 @@ def measure(
 ) -> dict:
     """Encode (C = 1..8), rollout per trajectory (per batch size), training step; alternating
     ``repeats`` rounds after one warm-up round. ``compile_rollout`` times the rollouts through
-    ``torch.compile`` (``peach.compiled``); the warm-up round then holds the compilation, which
+    ``torch.compile`` (``peach.compiled``), alternating with the eager ones
+    (``rollout_eager_ms_per_trajectory``); the warm-up round then holds the compilation, which
     ``rollout_first_call_ms`` reports."""
     with_sdf = "sdf" in module.aux
     with_mesh = module.encoder.consumes == "mesh"
@@ -166,9 +167,9 @@ def measure(
         roll_fn = compiled_rollout(module.simulator)
 
     @torch.no_grad()
-    def rollout(b: int) -> None:
+    def rollout(b: int, fn: Callable = roll_fn) -> None:
         z = None if latent1 is None else latent1.expand(b, -1)
-        roll_fn(roll_batches[b].target, z)
+        fn(roll_batches[b].target, z)
 
     def step() -> None:
         module.train()
@@ -179,6 +180,9 @@ def measure(
 
     jobs: dict[str, Callable[[], None]] = {f"encode_{c}": (lambda c=c: encode(c)) for c in CONTEXTS}
     jobs |= {f"rollout_{b}": (lambda b=b: rollout(b)) for b in batches}
+    if compile_rollout:  # the eager rollouts alternate with the compiled ones: a fair ratio
+        eager = module.simulator.rollout
+        jobs |= {f"eager_rollout_{b}": (lambda b=b: rollout(b, eager)) for b in batches}
     jobs["train_step"] = step
     module.eval()
     times: dict[str, list[float]] = {k: [] for k in jobs}
@@ -209,6 +213,16 @@ def measure(
         },
         "rollout_ms_spread": {str(b): _summary(times[f"rollout_{b}"]) for b in batches},
         "rollout_compiled": compile_rollout,
+        **(
+            {
+                "rollout_eager_ms_per_trajectory": {
+                    str(b): round(float(np.median(times[f"eager_rollout_{b}"])) * 1e3 / b, 3)
+                    for b in batches
+                }
+            }
+            if compile_rollout
+            else {}
+        ),
         "rollout_first_call_ms": {str(b): round(first[f"rollout_{b}"] * 1e3, 1) for b in batches},
         "train_step_ms": _summary(times["train_step"]),
         "train_batch": train_batch,

@@ -56,5 +56,6 @@ def test_bench_times_compiled_rollouts(tmp_path):
     )
     r = json.loads(out.read_text())
     assert r["rollout_compiled"] is True and set(r["rollout_ms_per_trajectory"]) == {"2"}
+    assert r["rollout_eager_ms_per_trajectory"]["2"] > 0
     # the warm-up call compiles: it is slower than the timed call
     assert r["rollout_first_call_ms"]["2"] > 2 * r["rollout_ms_per_trajectory"]["2"]

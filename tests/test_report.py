@@ -713,6 +713,10 @@ def test_speed_chart_takes_times_from_matching_bench_files(tmp_path):
     (bench / "peach.json").write_bytes(
         (speed_dir / "deforming_block_small_peach.json").read_bytes()
     )
+    # the compiled timing of the same model sorts last but is not what the runs timed
+    (bench / "peach_zcompiled.json").write_bytes(
+        (speed_dir / "deforming_block_small_peach_compiled.json").read_bytes()
+    )
     other = json.loads((speed_dir / "deforming_block_small_no_context.json").read_text())
     other["n_params"]["simulator"] += 1  # another model: must not match
     (bench / "other.json").write_text(json.dumps(other))

@@ -26,6 +26,7 @@ class BenchTiming:
     threads: int
     fem_ms: float | None
     date: str
+    compiled: bool = False  # rollouts timed through torch.compile (peach-bench --compile)
 
     @property
     def inference_ms(self) -> float:
@@ -35,7 +36,8 @@ class BenchTiming:
 
     @property
     def label(self) -> str:
-        return f"peach-bench, {self.threads} thread{'s' if self.threads != 1 else ''}"
+        comp = ", compiled" if self.compiled else ""
+        return f"peach-bench, {self.threads} thread{'s' if self.threads != 1 else ''}{comp}"
 
 
 def read_bench(path: Path) -> BenchTiming:
@@ -72,6 +74,7 @@ def read_bench(path: Path) -> BenchTiming:
         threads=int(d.get("threads", 1)),
         fem_ms=non_negative(d.get("fem_ms_per_trajectory")),
         date=str(d.get("date", "")),
+        compiled=d.get("rollout_compiled") is True,
     )
 
 
@@ -90,10 +93,11 @@ def match_bench(
     timings: list[BenchTiming], scene: str, method: str, n_params
 ) -> BenchTiming | None:
     """The timing of ``method`` on ``scene`` whose parameter counts equal ``n_params``
-    (encoder, simulator, aux); the latest file when several match."""
+    (encoder, simulator, aux): eager before compiled (the runs time eager rollouts), then the
+    latest file."""
     hits = [
         t
         for t in timings
         if t.scene == scene and t.method == method and t.n_params == tuple(n_params)
     ]
-    return max(hits, key=lambda t: (t.date, str(t.path))) if hits else None
+    return max(hits, key=lambda t: (not t.compiled, t.date, str(t.path))) if hits else None
