@@ -245,6 +245,20 @@ def test_fps_matches_brute_force(backend, dim):
     assert torch.equal(few[:, 5:], few[:, :3])
 
 
+def test_fps_backends_break_ties_alike():
+    """A ray-cast flat surface is a regular grid: many points are exactly equally far. Every
+    backend takes the last of them (fpsample's rule), so a cloud's picks do not depend on
+    how many clouds are sampled together (``auto`` switches backend by that count)."""
+    xs = torch.arange(16.0) * 0.1
+    grid = torch.stack(torch.meshgrid(xs, xs, indexing="ij"), -1).reshape(-1, 2)
+    pts = torch.cat([grid, torch.zeros(256, 1)], -1).expand(3, -1, -1).contiguous()
+    picks = {b: farthest_point_sample(pts, 40, backend=b) for b in ("fpsample", "numpy", "torch")}
+    assert torch.equal(picks["numpy"], picks["fpsample"])
+    assert torch.equal(picks["torch"], picks["fpsample"])
+    many = pts[:1].expand(20, -1, -1).contiguous()  # auto: numpy from 16 clouds on
+    assert torch.equal(farthest_point_sample(many, 40)[:3], picks["fpsample"])
+
+
 def test_fps_start_and_picks_independent_of_order():
     torch.manual_seed(1)
     pts = torch.randn(2, 200, 3)

@@ -58,7 +58,7 @@ def _fps_torch(points: Tensor, n: int, start: Tensor) -> Tensor:
         out[:, k] = cur
         d = (points - points[rows, cur].unsqueeze(1)).square().sum(-1)
         torch.minimum(min_d, d, out=min_d)
-        cur = min_d.argmax(dim=1)
+        cur = n_pts - 1 - min_d.flip(1).argmax(dim=1)  # ties: the last index, as fpsample
     return out
 
 
@@ -83,7 +83,7 @@ def _fps_numpy(points: Tensor, n: int, start: Tensor) -> Tensor:
             np.multiply(tmp, tmp, out=tmp)
             d += tmp
         np.minimum(min_d, d, out=min_d)
-        cur = min_d.argmax(axis=1)
+        cur = n_pts - 1 - min_d[:, ::-1].argmax(axis=1)  # ties: the last index, as fpsample
     return torch.from_numpy(out).to(points.device)
 
 
@@ -106,7 +106,8 @@ def farthest_point_sample(
     ``backend``: ``"fpsample"`` (Rust, one call per cloud), ``"numpy"`` (one batched loop
     over the picks), ``"torch"`` (the same loop in torch; the default off the CPU) or
     ``"auto"``: on the CPU, numpy for ``NUMPY_FPS_MIN_CLOUDS`` clouds or more, fpsample
-    below (where it is installed). All give the same picks.
+    below (where it is installed). All give the same picks, ties included (the last of
+    equally far points).
     With fewer than ``n`` points, all points come first (FPS order) and then repeat cyclically.
     """
     if points.dim() != 3:
