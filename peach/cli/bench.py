@@ -42,6 +42,13 @@ def _parser() -> argparse.ArgumentParser:
         action="store_true",
         help="time the rollouts through torch.compile (the warm-up round compiles)",
     )
+    p.add_argument(
+        "--heap",
+        choices=("reuse", "system"),
+        default="reuse",
+        help="reuse: large tensors from the reused heap, as peach-simulate runs "
+        "(peach.heap); system: malloc as it is",
+    )
     p.add_argument("--json", default=None, metavar="FILE", help="write the figures to FILE")
     p.add_argument("overrides", nargs="*", help="peach-train config overrides (key=value)")
     return p
@@ -96,8 +103,10 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
     import torch
 
+    from peach.heap import reuse_freed_memory
     from peach.speed import measure
 
+    heap = "reuse" if args.heap == "reuse" and reuse_freed_memory() else "system"
     try:
         module, w, sizes, batch_size = build(args)
     except PeachError as exc:
@@ -110,6 +119,7 @@ def main(argv: list[str] | None = None) -> int:
         "checkpoint": args.checkpoint,
         "overrides": args.overrides,
         "sizes": sizes,
+        "heap": heap,
         "n_params": module.n_params(),
         "shapes": {
             "frames": w.spec.n_frames,

@@ -117,8 +117,10 @@ def run(opts: dict) -> dict:
 
     import peach
     from peach.export import export
+    from peach.heap import reuse_freed_memory
 
     torch.set_num_threads(1)
+    reuse_freed_memory()  # batched rollouts: no page faults on every new large tensor
     model = peach.load(opts["checkpoint"], compile=opts["compile"] == "true")
     task = int(opts["task"])
     n = int(opts["n_context"]) if opts["n_context"] else None
