@@ -5,22 +5,19 @@ import json
 from conftest import run_cli
 
 
-def test_bench_writes_the_figures(tmp_path):
-    out = tmp_path / "b.json"
+def _bench(out, *extra: str) -> dict:
+    """peach-bench on the tiny preset, one thread, one repeat: its JSON."""
     run_cli(
         "peach-bench",
-        "--size",
-        "tiny",
-        "--threads",
-        "1",
-        "--repeats",
-        "1",
-        "--fem-trajectories",
-        "1",
-        "--json",
-        str(out),
+        *("--size", "tiny", "--threads", "1", "--repeats", "1", "--fem-trajectories", "1"),
+        *extra,
+        *("--json", str(out)),
     )
-    r = json.loads(out.read_text())
+    return json.loads(out.read_text())
+
+
+def test_bench_writes_the_figures(tmp_path):
+    r = _bench(tmp_path / "b.json")
     assert set(r["encode_ms"]) == {str(c) for c in range(1, 9)}
     assert set(r["rollout_ms_per_trajectory"]) == {"1", "16", "64"}
     positive = [*r["encode_ms"].values(), *r["rollout_ms_per_trajectory"].values()]
@@ -38,24 +35,7 @@ def test_bench_refuses_bad_arguments(tmp_path):
 
 
 def test_bench_times_compiled_rollouts(tmp_path):
-    out = tmp_path / "c.json"
-    run_cli(
-        "peach-bench",
-        "--size",
-        "tiny",
-        "--threads",
-        "1",
-        "--repeats",
-        "1",
-        "--batches",
-        "2",
-        "--fem-trajectories",
-        "1",
-        "--compile",
-        "--json",
-        str(out),
-    )
-    r = json.loads(out.read_text())
+    r = _bench(tmp_path / "c.json", "--batches", "2", "--compile")
     assert r["rollout_compiled"] is True and set(r["rollout_ms_per_trajectory"]) == {"2"}
     assert r["rollout_eager_ms_per_trajectory"]["2"] > 0
     # the warm-up call compiles: it is slower than the timed call
