@@ -3,9 +3,9 @@
 On the CPU most of a small simulator's rollout time goes to memory-bound operations
 (layer norms, activations, additions, layout copies) between the matrix products; the
 inductor backend fuses them into generated C++ loops. Shapes are static
-(``dynamic=False``): each new (batch, graph) size compiles once, which costs about a minute
-on a 2-core CPU, so callers keep the batch size fixed (``Model.simulate`` pads the last
-batch).
+(``dynamic=False``): each new (batch, graph) size compiles once, which cost 4-45 s on a 2-core
+CPU (``docs/results/speed.md``), so callers keep the batch size fixed (``Model.simulate``
+pads the last batch).
 """
 
 from __future__ import annotations

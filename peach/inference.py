@@ -222,8 +222,8 @@ def load(checkpoint: str | Path, config: str | Path | None = None, compile: bool
 
     The scene and its collider radius come from the run's ``config.yaml`` (found beside the
     ``checkpoints/`` folder, or given as ``config``). ``compile=True`` runs rollouts through
-    ``torch.compile`` (``peach.compiled``): faster per rollout once compiled, about a minute
-    to compile each batch and mesh size."""
+    ``torch.compile`` (``peach.compiled``): faster per rollout once compiled, 4-45 s to
+    compile each batch and mesh size."""
     from peach.training.checkpoint import load_checkpoint
     from peach.training.module import PeachModule
 

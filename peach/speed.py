@@ -195,12 +195,16 @@ def measure(
                 times[k].append(time.perf_counter() - t0)
             else:
                 first[k] = time.perf_counter() - t0
-    one = roll_batches.get(1) or _batch(w, 1, 1, False, with_mesh)
+    one = roll_batches[1] if 1 in roll_batches else _batch(w, 1, 1, False, with_mesh)
     gflop = rollout_gflops(module, one, latent1)  # one trajectory
     b0 = min(batches)  # the rate at the smallest batch timed
     roll1 = float(np.median(times[f"rollout_{b0}"])) / b0
     enc_gflop = {c: encode_gflops(module, enc_batches[c]) for c in (1, max(CONTEXTS))}
-    return {
+
+    def per_trajectory(job: str) -> dict:  # median ms of ``job_<b>`` over b trajectories
+        return {str(b): round(float(np.median(times[f"{job}_{b}"])) * 1e3 / b, 3) for b in batches}
+
+    out = {
         "encode_ms": {str(c): _summary(times[f"encode_{c}"])["median"] for c in CONTEXTS},
         "encode_gflops": {str(c): round(g, 4) for c, g in enc_gflop.items()},
         "encode_gflops_per_s": {
@@ -208,21 +212,9 @@ def measure(
             for c, g in enc_gflop.items()
         },
         "encode_ms_spread": {str(c): _summary(times[f"encode_{c}"]) for c in CONTEXTS},
-        "rollout_ms_per_trajectory": {
-            str(b): round(float(np.median(times[f"rollout_{b}"])) * 1e3 / b, 3) for b in batches
-        },
+        "rollout_ms_per_trajectory": per_trajectory("rollout"),
         "rollout_ms_spread": {str(b): _summary(times[f"rollout_{b}"]) for b in batches},
         "rollout_compiled": compile_rollout,
-        **(
-            {
-                "rollout_eager_ms_per_trajectory": {
-                    str(b): round(float(np.median(times[f"eager_rollout_{b}"])) * 1e3 / b, 3)
-                    for b in batches
-                }
-            }
-            if compile_rollout
-            else {}
-        ),
         "rollout_first_call_ms": {str(b): round(first[f"rollout_{b}"] * 1e3, 1) for b in batches},
         "train_step_ms": _summary(times["train_step"]),
         "train_batch": train_batch,
@@ -231,3 +223,6 @@ def measure(
         "matmul_gflops_per_s": round(matmul_rate(), 2),
         "peak_rss_mb": round(_rss_mb(), 1),
     }
+    if compile_rollout:
+        out["rollout_eager_ms_per_trajectory"] = per_trajectory("eager_rollout")
+    return out

@@ -9,7 +9,7 @@ rollout in the requested formats plus ``predictions.npz`` (all rollouts as array
   ``.npz`` with ``pc_pos`` [K, P, D], ``pc_frames`` [K] (and ``pc_type`` [K, P]), or a folder
   of such ``.npz`` files (one per context trajectory).
 - ``compile=true``: rollouts through ``torch.compile`` (needs a C++ compiler): faster per
-  batch once compiled, about a minute to compile; worth it for many initial states.
+  batch once compiled, 4-45 s to compile; worth it for many initial states.
 - ``mesh``: a dataset file (trajectories ``mesh_traj`` of ``mesh_task``: the initial state,
   the colliders' paths and the loads), or a file meshio reads (point data ``node_type``
   required), or a folder of such files.

@@ -17,12 +17,11 @@ from torch import Tensor
 
 try:
     import fpsample
-except ImportError:  # the torch loop gives the same picks
+except ImportError:  # the numpy and torch loops give the same picks
     fpsample = None
 
 # From this many clouds on, the batched numpy FPS beats one fpsample call per cloud on the CPU
-# (measured for 1-104 clouds of 256-1664 points in 2-4 dims, 45-256 picks: a tie at ~13,
-# numpy ~2x faster from ~50; docs/results/speed.md).
+# (what it buys an encoding: docs/results/speed.md, benchmarks/fps_backends.py).
 NUMPY_FPS_MIN_CLOUDS = 16
 
 # Elements of one [G, chunk, N] distance block in ``knn`` (16 Mi floats = 64 MB).
