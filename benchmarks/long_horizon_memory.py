@@ -3,9 +3,9 @@ with and without block checkpointing (``simulator.hparams.checkpoint_blocks``).
 
 Each (frames, checkpointing) pair runs in a fresh process, so the peak resident memory it
 reports belongs to that configuration alone: the process builds the simulator (width 128,
-15 blocks, temporal kernel 5, one latent frame per frame: the paper's size) on the
-Deforming-Block-sized synthetic batch of ``mango_bench.py`` (97 nodes, ~570 edges) with T
-frames, takes one forward+backward to warm up and one more that is measured, and reports the
+15 blocks, temporal kernel 7, one Linear + activation per edge and node update, one latent
+frame per frame: the paper's size) on the Deforming-Block-sized synthetic batch of
+``mango_bench.py`` (97 nodes, ~570 edges) with T frames, takes one forward+backward to warm up and one more that is measured, and reports the
 growth of its peak RSS over the state before the first step, the step's wall time, and the
 bytes autograd saves for the backward (counted with saved-tensor hooks, each storage once):
 the part of the memory that checkpointing targets. Every configuration runs under glibc's
@@ -51,7 +51,14 @@ def one(frames: int, checkpoint: bool) -> dict:
     target = block_scene(n_frames=frames)
     spec = ModelSpec(dim=2, n_params=1, n_frames=frames, n_observed=1, n_points=1, latent_dim=128)
     sim = MangoSimulator(
-        spec, 128, width=128, n_blocks=15, kernel_size=5, checkpoint_blocks=checkpoint
+        spec,
+        128,
+        width=128,
+        n_blocks=15,
+        kernel_size=7,
+        mlp_layers=1,
+        decoder_layers=2,
+        checkpoint_blocks=checkpoint,
     )
     latent = torch.randn(1, 128, requires_grad=True)
     before = _rss_mb()

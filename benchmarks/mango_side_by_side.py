@@ -5,9 +5,10 @@
 The graph has the sizes MaNGO's Deforming Plate configuration was timed on: 138 nodes (a 9 x 9
 triangulated plate, 81 nodes, and a 57-node scripted collider), 1,144 directed edges (mesh,
 collider chain and the 308 nearest collider-plate pairs, both directions), T = 52 frames, 4
-context trajectories and 1 target, 15 blocks of width 128, temporal kernel 7, latent 128,
-AdamW and gradient clipping at 0.5. Each thread count runs in its own process, so that its
-peak resident memory is its own: a full training step (forward, backward, clipping,
+context trajectories and 1 target, 15 blocks of width 128, temporal kernel 7, latent 128, one
+Linear + activation per edge and node update (``--mlp-layers 2`` adds a hidden layer), AdamW
+and gradient clipping at 0.5. Each thread count runs in its own process, so that its peak
+resident memory is its own: a full training step (forward, backward, clipping,
 optimiser) and a no-grad forward (encode + rollout), alternating, after one warm-up round.
 
 The reference figures of the public code (the ``mango`` repository of ALRhub, commit 4725b7f,
@@ -82,7 +83,7 @@ def plate_graph(seed: int = 0):
     return pos, node_type, edges, etype
 
 
-def build(kernel: int, checkpoint_blocks: bool = False):
+def build(kernel: int, checkpoint_blocks: bool = False, mlp_layers: int = 1):
     """The module at the paper's sizes with MaNGO's kernel, and one task batch."""
     from hydra import compose, initialize_config_dir
 
@@ -100,6 +101,7 @@ def build(kernel: int, checkpoint_blocks: bool = False):
                 "preset=paper",
                 "method=mango",
                 f"simulator.hparams.kernel_size={kernel}",
+                f"simulator.hparams.mlp_layers={mlp_layers}",
                 f"++simulator.hparams.checkpoint_blocks={str(checkpoint_blocks).lower()}",
             ],
         )
@@ -131,9 +133,11 @@ def build(kernel: int, checkpoint_blocks: bool = False):
     return module, replace(b, context=context, target=target), edges.shape[1]
 
 
-def worker(threads: int, repeats: int, kernel: int, checkpoint_blocks: bool) -> dict:
+def worker(
+    threads: int, repeats: int, kernel: int, checkpoint_blocks: bool, mlp_layers: int
+) -> dict:
     torch.set_num_threads(threads)
-    module, batch, n_edges = build(kernel, checkpoint_blocks)
+    module, batch, n_edges = build(kernel, checkpoint_blocks, mlp_layers)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     opt = torch.optim.AdamW(module.parameters(), lr=1e-4, weight_decay=1e-4)
 
@@ -165,6 +169,7 @@ def worker(threads: int, repeats: int, kernel: int, checkpoint_blocks: bool) -> 
         "frames": N_FRAMES,
         "contexts": N_CONTEXT,
         "kernel": kernel,
+        "mlp_layers": mlp_layers,
         "checkpoint_blocks": checkpoint_blocks,
         **{
             k: {"median": float(np.median(v)), "min": float(min(v)), "max": float(max(v))}
@@ -182,19 +187,24 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--kernel", type=int, default=7, help="temporal kernel (MaNGO's code: 7)")
     ap.add_argument(
+        "--mlp-layers", type=int, default=1,
+        help="Linears per edge/node update (MaNGO's code: 1, one Linear + activation)",
+    )  # fmt: skip
+    ap.add_argument(
         "--checkpoint-blocks", action="store_true", help="recompute each block in the backward"
     )
     ap.add_argument("--json", type=Path, default=None)
     ap.add_argument("--worker", type=int, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.worker is not None:
-        print(json.dumps(worker(a.worker, a.repeats, a.kernel, a.checkpoint_blocks)))
+        print(json.dumps(worker(a.worker, a.repeats, a.kernel, a.checkpoint_blocks, a.mlp_layers)))
         return
     runs = []
     for th in a.threads:  # one process each: peak memory is per process
         out = subprocess.run(
             [sys.executable, __file__, "--worker", str(th), "--repeats", str(a.repeats),
-             "--kernel", str(a.kernel)] + (["--checkpoint-blocks"] if a.checkpoint_blocks else []),
+             "--kernel", str(a.kernel), "--mlp-layers", str(a.mlp_layers)]
+            + (["--checkpoint-blocks"] if a.checkpoint_blocks else []),
             check=True, capture_output=True, text=True,
         )  # fmt: skip
         runs.append(json.loads(out.stdout.strip().splitlines()[-1]))

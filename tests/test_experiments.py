@@ -118,8 +118,9 @@ def test_schedule_comes_from_the_size_table(scene):
 
 
 def test_paper_size_simulator_has_the_papers_parameter_count():
-    """The paper's runtime table gives its Trampoline simulator 3.01M parameters: MaNGO's
-    blocks at width 128 x 15 with a temporal kernel of 5 (7 would give 3.50M)."""
+    """The paper's runtime table gives its Trampoline simulator 3.01M parameters: the public
+    MaNGO code's blocks (width 128 x 15, temporal kernel 7, one Linear + activation per edge
+    and node update); a hidden layer in those updates would give 3.50M."""
     from peach.interfaces import ModelSpec
     from peach_plugins.simulators.mango.simulator import MangoSimulator
 
@@ -128,7 +129,10 @@ def test_paper_size_simulator_has_the_papers_parameter_count():
     hp = OmegaConf.to_container(cfg.simulator.hparams, resolve=True)
     spec = ModelSpec(dim=3, n_params=2, n_frames=50, n_observed=25, n_points=512, latent_dim=128)
     sim = MangoSimulator(spec, cfg.sizes.latent_dim, **hp)
+    assert hp["kernel_size"] == 7 and hp["mlp_layers"] == 1
     assert round(sum(p.numel() for p in sim.parameters()) / 1e6, 2) == 3.01
+    hidden = MangoSimulator(spec, cfg.sizes.latent_dim, **{**hp, "mlp_layers": 2})
+    assert round(sum(p.numel() for p in hidden.parameters()) / 1e6, 2) == 3.50
 
 
 @pytest.mark.parametrize("experiment", ["main_results", "sizing", "ood"])

@@ -248,6 +248,43 @@ def test_graph_ops_match_dense_reference():
     torch.testing.assert_close(masked, has[:, None, None].float().expand(N, T, Fd))
 
 
+@pytest.mark.parametrize("mlp_layers", [1, 2])
+def test_message_passing_block_is_the_concatenated_update(mlp_layers):
+    """The split first Linear and the in-place residuals compute MaNGO's update as written:
+    e' = LN(MLP([e, h_src, h_dst])) + e, h' = LN(MLP([h, mean_in e'])) + h, where one layer
+    is Linear + activation (the public code without hidden layers)."""
+    from peach_plugins.simulators.mango.blocks import MessagePassingBlock
+
+    torch.manual_seed(0)
+    W, T = 8, 3
+    block = MessagePassingBlock(W, mlp_layers, "leaky_relu")
+    edges = torch.tensor([[[0, 1, 2, 3, 1], [1, 2, 3, 0, 3]]])
+    graph = flatten_graph(
+        edges, torch.ones(1, 5, dtype=torch.bool), torch.ones(1, 4, dtype=torch.bool)
+    )
+    h, e = torch.randn(4, T, W), torch.randn(5, T, W)
+
+    def mlp(first, tail, x):
+        y = first(x)
+        if mlp_layers == 1:
+            return F.leaky_relu(y)
+        return tail[1](F.leaky_relu(y))
+
+    e_want = (
+        block.edge_norm(
+            mlp(block.edge_in, block.edge_tail, torch.cat([e, h[graph.src], h[graph.dst]], -1))
+        )
+        + e
+    )
+    agg = torch.stack([e_want[graph.dst == m].mean(0) for m in range(4)])
+    h_want = block.node_norm(mlp(block.node_in, block.node_tail, torch.cat([h, agg], -1))) + h
+    h_got, e_got = block(h, e, graph)
+    torch.testing.assert_close(e_got, e_want)
+    torch.testing.assert_close(h_got, h_want)
+    n_linear = sum(isinstance(m, torch.nn.Linear) for m in block.modules())
+    assert n_linear == 2 * mlp_layers
+
+
 def test_split_linear_is_one_linear():
     torch.manual_seed(0)
     lin = SplitLinear({"a": 3, "b": 0, "c": 5}, 7)

@@ -15,7 +15,8 @@ sizes:
   pstnet_radius: 0.1             # PSTNet ball radius (normalised units; the paper's value)
   simulator_width: 128
   simulator_blocks: 15
-  simulator_kernel: 5  # temporal kernel: the paper's 3.01M-parameter simulator (MaNGO's public code: 7)
+  simulator_kernel: 7  # temporal kernel (the public MaNGO code's)
+  simulator_mlp_layers: 1  # one Linear + activation per edge/node update, as MaNGO: 3.01M parameters
   batch_size: 1
   max_steps: 500000
   lr: 5.0e-5  # the paper's (AdamW)

@@ -16,6 +16,7 @@ sizes:
   simulator_width: 48
   simulator_blocks: 8
   simulator_kernel: 7  # temporal kernel of the MaNGO blocks
+  simulator_mlp_layers: 2  # Linears per edge/node update (a hidden layer; MaNGO's code: 1)
   batch_size: 2
   max_steps: 2000
   lr: 1.0e-3  # higher than the paper's: a CPU run sees ~100x fewer steps

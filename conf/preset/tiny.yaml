@@ -16,6 +16,7 @@ sizes:
   simulator_width: 16
   simulator_blocks: 1
   simulator_kernel: 7  # temporal kernel of the MaNGO blocks
+  simulator_mlp_layers: 2  # Linears per edge/node update (a hidden layer; MaNGO's code: 1)
   batch_size: 2
   max_steps: 4
   lr: 1.0e-3  # tests

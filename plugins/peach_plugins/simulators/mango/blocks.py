@@ -45,6 +45,15 @@ def mlp_tail(width: int, out_dim: int, n_layers: int, activation: str) -> nn.Seq
     return nn.Sequential(*layers)
 
 
+def block_tail(width: int, mlp_layers: int, activation: str) -> nn.Sequential:
+    """What follows the first Linear of a message-passing MLP: the activation alone for one
+    layer (MaNGO's MLP without hidden layers), else ``mlp_tail``.  The Linear's output is not
+    kept by autograd, so the activation may run in place."""
+    if mlp_layers == 1:
+        return nn.Sequential(make_activation(activation, inplace=True))
+    return mlp_tail(width, width, mlp_layers, activation)
+
+
 class MLP(nn.Module):
     """``n_layers`` Linear layers (hidden width ``hidden``) with activations between them."""
 
@@ -82,6 +91,9 @@ class TemporalConvBlock(nn.Module):
 class MessagePassingBlock(nn.Module):
     """``e' = LN(MLP_e([e, h_src, h_dst])) + e``;  ``h' = LN(MLP_v([h, mean_in(e')])) + h``.
 
+    ``mlp_layers == 1`` makes each MLP one Linear followed by the activation, as in the public
+    MaNGO code's default (``use_hidden_layers: False``); more layers add (act, Linear) pairs
+    of hidden width ``width`` and end on a Linear.
     The first Linear of each MLP acts on a concatenation; it is applied piecewise instead (the
     same function): the sender/receiver parts are projected on the M nodes before the gather,
     not on the E >> M edges after it, and no [E, T, 3W] concatenation is built.
@@ -93,10 +105,10 @@ class MessagePassingBlock(nn.Module):
             raise ValueError("mlp_layers must be >= 1")
         self.width = width
         self.edge_in = nn.Linear(3 * width, width)  # acts on [e, h_src, h_dst]
-        self.edge_tail = mlp_tail(width, width, mlp_layers, activation)
+        self.edge_tail = block_tail(width, mlp_layers, activation)
         self.edge_norm = nn.LayerNorm(width)
         self.node_in = nn.Linear(2 * width, width)  # acts on [h, mean incoming e']
-        self.node_tail = mlp_tail(width, width, mlp_layers, activation)
+        self.node_tail = block_tail(width, mlp_layers, activation)
         self.node_norm = nn.LayerNorm(width)
 
     def forward(self, h: Tensor, e: Tensor, graph: FlatGraph) -> tuple[Tensor, Tensor]:

@@ -34,8 +34,10 @@ RIGID = 3  # node type of rigid-body nodes (e.g. the trampoline ball)
 class MangoSimulator(Simulator):
     """Trajectory-level graph network simulator conditioned on a task latent.
 
-    ``mlp_layers`` counts the Linear layers of every MLP (hidden width ``width``); each edge
-    and node MLP is followed by a LayerNorm and a residual.  ``checkpoint_blocks`` recomputes
+    ``mlp_layers`` counts the Linear layers of the edge and node MLPs of every block (hidden
+    width ``width``; 1 is one Linear and the activation, the public MaNGO code's default), each
+    followed by a LayerNorm and a residual; ``decoder_layers`` (default ``mlp_layers``) those
+    of the output MLP.  ``checkpoint_blocks`` recomputes
     each block in the backward pass (less memory, about one more forward of compute).
     ``normalize_inputs`` standardises velocities, loads and edge geometry with online
     normalisers fitted on the first ``normalizer_steps`` training rollouts (buffers, saved
@@ -51,6 +53,7 @@ class MangoSimulator(Simulator):
         width: int = 128,
         n_blocks: int = 15,
         mlp_layers: int = 2,
+        decoder_layers: int | None = None,
         kernel_size: int = 7,
         time_dim: int = 32,
         activation: str = "leaky_relu",
@@ -78,7 +81,8 @@ class MangoSimulator(Simulator):
         self.blocks = nn.ModuleList(
             MangoBlock(width, kernel_size, mlp_layers, activation) for _ in range(n_blocks)
         )
-        self.decoder = MLP(width, width, spec.dim * self.time_patch, mlp_layers, activation)
+        decoder_layers = mlp_layers if decoder_layers is None else decoder_layers
+        self.decoder = MLP(width, width, spec.dim * self.time_patch, decoder_layers, activation)
         self.normalize_inputs = normalize_inputs
         if normalize_inputs:
             n_dyn = spec.dim * (2 if spec.has_load else 1)
