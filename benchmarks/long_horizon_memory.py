@@ -163,6 +163,8 @@ def main() -> None:
         atomic_write_text(
             path, json.dumps({"date": date.today().isoformat(), "rows": rows}, indent=2)
         )
+    if args.plot:
+        plot(rows, Path(args.plot))
 
 
 if __name__ == "__main__":
