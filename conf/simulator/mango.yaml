@@ -5,7 +5,7 @@ hparams:
   n_blocks: ${sizes.simulator_blocks}
   kernel_size: ${sizes.simulator_kernel}
   mlp_layers: ${oc.select:sizes.simulator_mlp_layers,2}  # per edge/node update
-  decoder_layers: 2  # output MLP: Linear, act, Linear (hidden width = width)
+  decoder_layers: 2  # output MLP: Linear, act, Linear (hidden width = width), as MaNGO
   time_dim: 32
   output_scale: null  # the training split's RMS displacement (ModelSpec.disp_scale); 1.0: unscaled
   normalize_inputs: true    # standardise velocities/loads and edge geometry (online, MGN-style;

@@ -36,8 +36,8 @@ class MangoSimulator(Simulator):
 
     ``mlp_layers`` counts the Linear layers of the edge and node MLPs of every block (hidden
     width ``width``; 1 is one Linear and the activation, the public MaNGO code's default), each
-    followed by a LayerNorm and a residual; ``decoder_layers`` (default ``mlp_layers``) those
-    of the output MLP.  ``checkpoint_blocks`` recomputes
+    followed by a LayerNorm and a residual; ``decoder_layers`` those of the output MLP (2, as
+    MaNGO's: Linear, act, Linear).  ``checkpoint_blocks`` recomputes
     each block in the backward pass (less memory, about one more forward of compute).
     ``normalize_inputs`` standardises velocities, loads and edge geometry with online
     normalisers fitted on the first ``normalizer_steps`` training rollouts (buffers, saved
@@ -53,7 +53,7 @@ class MangoSimulator(Simulator):
         width: int = 128,
         n_blocks: int = 15,
         mlp_layers: int = 2,
-        decoder_layers: int | None = None,
+        decoder_layers: int = 2,
         kernel_size: int = 7,
         time_dim: int = 32,
         activation: str = "leaky_relu",
@@ -81,7 +81,6 @@ class MangoSimulator(Simulator):
         self.blocks = nn.ModuleList(
             MangoBlock(width, kernel_size, mlp_layers, activation) for _ in range(n_blocks)
         )
-        decoder_layers = mlp_layers if decoder_layers is None else decoder_layers
         self.decoder = MLP(width, width, spec.dim * self.time_patch, decoder_layers, activation)
         self.normalize_inputs = normalize_inputs
         if normalize_inputs:
