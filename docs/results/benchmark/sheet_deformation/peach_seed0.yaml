@@ -31,6 +31,9 @@ preset:
     max_steps: 2000
     lr: 0.001
     ema_decay: null
+    aux_weight: 1.0
+    aux_start_step: 0
+    aux_ramp_steps: 0
     val_every: 200
     max_val_targets: 2
     max_test_targets: null
@@ -76,6 +79,9 @@ simulator:
     time_patch: 10
 aux:
   name: both
+  weight: 1.0
+  start_step: 3000
+  ramp_steps: 1000
   losses:
     param:
       scale: 0.02
@@ -126,6 +132,8 @@ trainer:
   - 8
   accelerator: cpu
   devices: 1
+  num_nodes: 1
+  strategy: auto
   precision: 32
   num_workers: 0
   detect_nan: true
@@ -139,11 +147,11 @@ logger:
 seed: 0
 data_dir: /work/data
 data_jobs: 2
-experiment_name: main_results
+experiment_name: default
 ckpt_path: null
 resume: true
 num_threads: 1
-jobs: 1
+jobs: 2
 skip_existing: true
 model_size_name: default
 sizes:
@@ -163,6 +171,9 @@ sizes:
   max_steps: 10000
   lr: 0.002
   ema_decay: 0.998
+  aux_weight: 1.0
+  aux_start_step: 0
+  aux_ramp_steps: 0
   val_every: 500
   max_val_targets: 2
   max_test_targets: null
