@@ -32,7 +32,7 @@ from torch import nn
 from torch.utils.flop_counter import FlopCounterMode
 
 sys.path.insert(0, str(Path(__file__).parent))
-from mango_side_by_side import plate_graph  # noqa: E402
+from mango_side_by_side import plate_graph, plate_target  # noqa: E402
 
 LATENT, WIDTH, BLOCKS, KERNEL, TIME_DIM = 128, 128, 15, 7, 32
 
@@ -43,22 +43,14 @@ def ours(mlp_layers: int):
     from peach.interfaces.spec import ModelSpec
     from peach_plugins.simulators.mango.simulator import MangoSimulator
 
-    pos, node_type, edges, etype = plate_graph()
-    T, n = pos.shape[:2]
+    T, n = plate_graph()[0].shape[:2]
     spec = ModelSpec(dim=2, n_params=2, n_frames=T, n_observed=26, n_points=64, latent_dim=LATENT)
     torch.manual_seed(0)
     sim = MangoSimulator(
         spec, LATENT, width=WIDTH, n_blocks=BLOCKS, mlp_layers=mlp_layers, decoder_layers=2,
         kernel_size=KERNEL, time_dim=TIME_DIM, normalize_inputs=True,
     )  # fmt: skip
-    b = random_task_batch(spec, batch_size=1, n_context=1, n_nodes=n).target
-    from dataclasses import replace
-
-    target = replace(
-        b, mesh_pos=pos[None], node_type=node_type[None],
-        node_mask=torch.ones(1, n, dtype=torch.bool), edges=edges[None],
-        edge_mask=torch.ones(1, edges.shape[1], dtype=torch.bool), edge_type=etype[None],
-    )  # fmt: skip
+    target = plate_target(random_task_batch(spec, batch_size=1, n_context=1, n_nodes=n).target)
     latent = torch.randn(1, LATENT)
     return sim, lambda: sim.training_loss(target, latent)
 

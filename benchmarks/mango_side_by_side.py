@@ -121,8 +121,15 @@ def build(kernel: int, checkpoint_blocks: bool = False, mlp_layers: int = 1):
     b = random_task_batch(spec, batch_size=1, n_context=N_CONTEXT, n_nodes=n)
     ctx_pos = pos[None, None] + 1e-3 * torch.randn(1, N_CONTEXT, N_FRAMES, n, 2)
     context = replace(b.context, mesh_pos=ctx_pos, mask=torch.ones(1, N_CONTEXT, dtype=torch.bool))
-    target = replace(
-        b.target,
+    return module, replace(b, context=context, target=plate_target(b.target)), edges.shape[1]
+
+
+def plate_target(target):
+    """``target`` (a one-row ``TargetBatch`` of random_task_batch) on the plate graph."""
+    pos, node_type, edges, etype = plate_graph()
+    n = pos.shape[1]
+    return replace(
+        target,
         mesh_pos=pos[None],
         node_type=node_type[None],
         node_mask=torch.ones(1, n, dtype=torch.bool),
@@ -130,7 +137,6 @@ def build(kernel: int, checkpoint_blocks: bool = False, mlp_layers: int = 1):
         edge_mask=torch.ones(1, edges.shape[1], dtype=torch.bool),
         edge_type=etype[None],
     )
-    return module, replace(b, context=context, target=target), edges.shape[1]
 
 
 def worker(
