@@ -1,5 +1,5 @@
 # Bending Beam (2D): clamped Kelvin-Voigt cantilever under a known smooth end load (node_load);
-# E, nu and tau vary per task. 100 frames, ~150 nodes, no colliders.
+# E, nu and tau vary per task. 100 frames, ~150 nodes (~54 at the small preset), no colliders.
 name: bending_beam
 dim: 2
 mgn_noise: 7.0e-4     # MeshGraphNets training noise (normalised coordinates; paper: 7e-4 for the Beam)

@@ -49,13 +49,18 @@ class BendingBeam(Scene):
     param_ranges = PARAM_RANGES
     option_names = ("mesh_scale", "steps_per_frame")
     log_params = ("youngs_modulus", "relaxation_time")
+    version = "2"  # 2: the small preset's elements 3x the drawn size
     presets = {
         # seconds, for tests: element size x 2.5 (~20 x 2 elements), one BDF2 step per frame
         "tiny": ScenePreset.for_tests(mesh_scale=2.5, steps_per_frame=1),
-        # the CPU benchmark scale: ~10 min with jobs=2 on an idle 2-core machine
+        # the CPU benchmark scale. Elements 3x the drawn size (~17 x 2, ~54 nodes): an
+        # 8-block simulator reaches every node from the loaded edge, where the drawn size
+        # (~50 hops) leaves 0.41 of the motion out of reach; the tip stays within 0.6 % of
+        # the drawn size's (docs/scenes/bending_beam.md, "The small mesh").
         "small": ScenePreset(
             tasks={"train": 48, "val": 8, "test": 8},
             trajectories_per_task=10,
+            options={"mesh_scale": 3.0},
         ),
         # the paper's counts
         "paper": ScenePreset(
