@@ -58,22 +58,28 @@ def test_svk_gradient_and_hessian_match_finite_differences():
     assert np.abs((gp - gm) / (2 * eps) - hd).max() < 1e-6 * np.abs(hd).max()
 
 
+# the scene's mean element size (50 x 2 quads) and the small preset's 3x one (17 x 2)
+MESHES = pytest.mark.parametrize("mesh_size,tol", [(0.2, 3e-3), (0.6, 1e-2)])
+
+
+@MESHES
 @pytest.mark.parametrize("nu", [0.0, 0.3, 0.45])
-def test_small_load_tip_deflection_matches_timoshenko(nu):
-    # the scene's mean beam and mesh (50 x 2 quads): P2 does not lock (P1 would be 44 % stiff)
+def test_small_load_tip_deflection_matches_timoshenko(nu, mesh_size, tol):
+    # P2 does not lock (P1 would be 44 % stiff on the 50 x 2 mesh)
     young, length, height, load = 1.0, 10.0, 0.3, 1e-9
-    tip = _static_tip(young, nu, length, height, 0.2, (0.0, -load))
+    tip = _static_tip(young, nu, length, height, mesh_size, (0.0, -load))
     inertia, shear = height**3 / 12, young / (2 * (1 + nu))
     ref = load * length**3 / (3 * young * inertia) + load * length / (5 / 6 * shear * height)
-    assert -tip[1] / ref == pytest.approx(1.0, abs=3e-3)
+    assert -tip[1] / ref == pytest.approx(1.0, abs=tol)
 
 
+@pytest.mark.parametrize("mesh_size", [0.2, 0.6])
 @pytest.mark.parametrize("alpha,ref", [(1.0, 0.3017), (3.0, 0.6033), (10.0, 0.8106)])
-def test_large_deflection_matches_the_elastica(alpha, ref):
+def test_large_deflection_matches_the_elastica(alpha, ref, mesh_size):
     # dead vertical end load P with P L^2 / EI = alpha; tip deflection / L of the elastica
     young, length, height = 1.0, 10.0, 0.3
     load = alpha * young * height**3 / 12 / length**2
-    tip = _static_tip(young, 0.3, length, height, 0.2, (0.0, -load), n_steps=10)
+    tip = _static_tip(young, 0.3, length, height, mesh_size, (0.0, -load), n_steps=10)
     assert -tip[1] / length == pytest.approx(ref, rel=4e-3)
     assert tip[0] < 0  # the tip moves towards the clamp
 

@@ -53,10 +53,10 @@ class BendingBeam(Scene):
     presets = {
         # seconds, for tests: element size x 2.5 (~20 x 2 elements), one BDF2 step per frame
         "tiny": ScenePreset.for_tests(mesh_scale=2.5, steps_per_frame=1),
-        # the CPU benchmark scale. Elements 3x the drawn size (~17 x 2, ~54 nodes): an
-        # 8-block simulator reaches every node from the loaded edge, where the drawn size
-        # (~50 hops) leaves 0.41 of the motion out of reach; the tip stays within 0.6 % of
-        # the drawn size's (docs/scenes/bending_beam.md, "The small mesh").
+        # the CPU benchmark scale. Elements 3x the drawn size (~17 x 2, ~54 nodes): nodes
+        # beyond an 8-block simulator's reach from the loaded edge carry 3 % of the motion,
+        # against 41 % at the drawn size (~50 hops); the tip stays within 0.6 % of the drawn
+        # size's (docs/scenes/bending_beam.md, "The small mesh").
         "small": ScenePreset(
             tasks={"train": 48, "val": 8, "test": 8},
             trajectories_per_task=10,
