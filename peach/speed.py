@@ -140,18 +140,21 @@ def measure(
     batches: Sequence[int] = BATCHES,
     train_batch: int = 2,
     compile_rollout: bool = False,
+    train_step: bool = True,
 ) -> dict:
     """Encode (C = 1..8), rollout per trajectory (per batch size), training step; alternating
     ``repeats`` rounds after one warm-up round. ``compile_rollout`` times the rollouts through
     ``torch.compile`` (``peach.compiled``), alternating with the eager ones
     (``rollout_eager_ms_per_trajectory``); the warm-up round then holds the compilation, which
-    ``rollout_first_call_ms`` reports."""
+    ``rollout_first_call_ms`` reports. ``train_step=False`` skips the training step
+    (``train_step_ms`` is then None)."""
     with_sdf = "sdf" in module.aux
     with_mesh = module.encoder.consumes == "mesh"
     enc_batches = {c: _batch(w, c, 1, False, with_mesh) for c in CONTEXTS}
     roll_batches = {b: _batch(w, 1, b, False, with_mesh) for b in batches}
-    train = _batch(w, max(CONTEXTS), train_batch, with_sdf, with_mesh)
-    opt = torch.optim.AdamW(module.parameters(), lr=1e-4)
+    if train_step:
+        train = _batch(w, max(CONTEXTS), train_batch, with_sdf, with_mesh)
+        opt = torch.optim.AdamW(module.parameters(), lr=1e-4)
 
     @torch.no_grad()
     def encode(c: int) -> None:
@@ -183,7 +186,8 @@ def measure(
     if compile_rollout:  # the eager rollouts alternate with the compiled ones: a fair ratio
         eager = module.simulator.rollout
         jobs |= {f"eager_rollout_{b}": (lambda b=b: rollout(b, eager)) for b in batches}
-    jobs["train_step"] = step
+    if train_step:
+        jobs["train_step"] = step
     module.eval()
     times: dict[str, list[float]] = {k: [] for k in jobs}
     first: dict[str, float] = {}
@@ -216,7 +220,7 @@ def measure(
         "rollout_ms_spread": {str(b): _summary(times[f"rollout_{b}"]) for b in batches},
         "rollout_compiled": compile_rollout,
         "rollout_first_call_ms": {str(b): round(first[f"rollout_{b}"] * 1e3, 1) for b in batches},
-        "train_step_ms": _summary(times["train_step"]),
+        "train_step_ms": _summary(times["train_step"]) if train_step else None,
         "train_batch": train_batch,
         "rollout_gflops": round(gflop, 4),
         "rollout_gflops_per_s": round(gflop / roll1, 2),  # at batch min(batches)

@@ -40,3 +40,9 @@ def test_bench_times_compiled_rollouts(tmp_path):
     assert r["rollout_eager_ms_per_trajectory"]["2"] > 0
     # the warm-up call compiles: it is slower than the timed call
     assert r["rollout_first_call_ms"]["2"] > 2 * r["rollout_ms_per_trajectory"]["2"]
+
+
+def test_bench_can_skip_the_training_step(tmp_path):
+    r = _bench(tmp_path / "n.json", "--batches", "1", "--no-train-step")
+    assert r["train_step_ms"] is None and r["rollout_ms_per_trajectory"]["1"] > 0
+    assert r["peak_rss_mb"] > 0

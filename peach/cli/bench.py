@@ -49,6 +49,12 @@ def _parser() -> argparse.ArgumentParser:
         help="reuse: large tensors from the reused heap, as peach-simulate runs "
         "(peach.heap); system: malloc as it is",
     )
+    p.add_argument(
+        "--no-train-step",
+        action="store_true",
+        help="skip the training step (e.g. a paper-size graph whose backward pass does not fit "
+        "in memory); train_step_ms is then null and peak_rss_mb is inference only",
+    )
     p.add_argument("--json", default=None, metavar="FILE", help="write the figures to FILE")
     p.add_argument("overrides", nargs="*", help="peach-train config overrides (key=value)")
     return p
@@ -145,6 +151,7 @@ def main(argv: list[str] | None = None) -> int:
             batches=args.batches,
             train_batch=batch_size,
             compile_rollout=args.compile,
+            train_step=not args.no_train_step,
         )
     first = result["by_threads"][str(args.threads[0])]
     result |= {"threads": args.threads[0], **first}
