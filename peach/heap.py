@@ -8,7 +8,8 @@ than the arithmetic (``docs/results/speed.md``). With mmap off and a high trim t
 freed blocks stay in the heap and the next tensor of the same size reuses warm pages. The
 peak memory stays the same; freed memory is kept by the process instead of returned.
 
-``PEACH_HEAP=system`` leaves malloc as it is.
+``peach-train``, ``peach-simulate`` and ``peach-bench`` call it; ``PEACH_HEAP=system`` leaves malloc
+as it is.
 """
 
 from __future__ import annotations

@@ -162,6 +162,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
     returns the metrics, the others return ``{}``."""
     import lightning as L
 
+    from peach.heap import reuse_freed_memory
     from peach.training.checkpoint import PeriodicCheckpoint, load_checkpoint
 
     run_dir = Path(run_dir)
@@ -174,6 +175,9 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
         _clear_outputs(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     torch.set_num_threads(int(cfg.num_threads))
+    # validation rollouts and backward passes allocate large tensors at every step: warm
+    # heap pages instead of fresh, page-faulting mmap regions (PEACH_HEAP=system declines)
+    reuse_freed_memory()
     L.seed_everything(int(cfg.seed), workers=True, verbose=False)
     if lead:
         atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
