@@ -460,3 +460,19 @@ def test_normalize_inputs_accumulates_in_training_then_freezes():
     with torch.no_grad():
         torch.testing.assert_close(clone.rollout(target, latent), sim.rollout(target, latent))
     assert not hasattr(make_sim(spec), "dyn_normalizer")  # off by default: old checkpoints load
+
+
+def test_zero_latent_init_starts_unconditioned_and_learns_the_latent():
+    spec = make_spec()
+    sim = make_sim(spec, latent_init="zero")
+    target = make_target(spec)
+    latent = latent_for()
+    # every latent gives the same rollout at initialisation
+    torch.testing.assert_close(sim.rollout(target, latent), sim.rollout(target, 5 * latent + 1))
+    sim.training_loss(target, latent).backward()
+    grad = sim.node_encoder.linear.linear.weight.grad[:, sim.node_encoder.linear.slices["latent"]]
+    assert grad.abs().sum() > 0  # the zero weights still get a gradient
+    default = make_sim(spec)
+    assert not torch.allclose(default.rollout(target, latent), default.rollout(target, 5 * latent + 1))
+    with pytest.raises(ValueError, match="latent_init"):
+        make_sim(spec, latent_init="small")

@@ -12,3 +12,6 @@ hparams:
                             # the class default false keeps older checkpoints loading)
   # frames per latent frame in the blocks (time_patch.py); 1 where the scene sets none
   time_patch: ${oc.select:sizes.simulator_time_patch,1}
+  # input weights of the latent: default (drawn with the input layer) or zero (the
+  # conditioned simulator starts as the unconditioned one)
+  latent_init: ${oc.select:sizes.simulator_latent_init,default}

@@ -35,7 +35,11 @@ RESULT_NEUTRAL_KEYS = (
 )
 # settings added after runs were saved, with the value that reproduces what such a run did:
 # a saved config without the key counts as holding this value
-ADDED_DEFAULTS: dict[str, object] = {"trainer.strategy": "auto", "trainer.num_nodes": 1}
+ADDED_DEFAULTS: dict[str, object] = {
+    "trainer.strategy": "auto",
+    "trainer.num_nodes": 1,
+    "simulator.hparams.latent_init": "default",
+}
 # the raw size tables: their effect is the resolved ``sizes`` node, which is compared
 DERIVED_KEYS = ("scene.sizes", "preset.sizes")
 # already spelled out in the readable part of the name

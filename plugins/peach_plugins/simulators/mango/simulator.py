@@ -44,6 +44,10 @@ class MangoSimulator(Simulator):
     with the weights).  ``time_patch`` (p) lets the blocks carry ceil(T / p) latent frames,
     each mixing p input frames and decoding p output frames (``time_patch.py``): about p times
     less compute in the blocks, for scenes whose motion is smooth over p frames.
+    ``latent_init="zero"`` starts the latent's input weights at zero, so that at
+    initialisation the conditioned simulator is the unconditioned one and the latent's
+    influence grows from the gradient (as a zero-initialised conditioning path); "default"
+    draws them with the rest of the input layer.
     """
 
     def __init__(
@@ -62,8 +66,11 @@ class MangoSimulator(Simulator):
         normalize_inputs: bool = False,
         normalizer_steps: int = 1000,
         time_patch: int = 1,
+        latent_init: str = "default",
     ) -> None:
         super().__init__(spec, latent_dim)
+        if latent_init not in ("default", "zero"):
+            raise ValueError(f"latent_init must be 'default' or 'zero', got {latent_init!r}")
         output_scale = spec.disp_scale if output_scale is None else output_scale
         if not output_scale > 0:
             raise ValueError(f"output_scale must be > 0, got {output_scale}")
@@ -74,6 +81,9 @@ class MangoSimulator(Simulator):
         self.node_encoder = NodeEncoder(
             spec.n_node_types, latent_dim, spec.dim, spec.has_load, time_dim, width
         )
+        if latent_init == "zero" and latent_dim > 0:
+            with torch.no_grad():
+                self.node_encoder.linear.weight("latent").zero_()
         self.edge_encoder = EdgeEncoder(spec.dim, time_dim, width)
         self.time_patch = int(time_patch)
         self.node_patch = TimePatchMerge(width, self.time_patch)
