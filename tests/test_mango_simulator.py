@@ -473,6 +473,8 @@ def test_zero_latent_init_starts_unconditioned_and_learns_the_latent():
     grad = sim.node_encoder.linear.linear.weight.grad[:, sim.node_encoder.linear.slices["latent"]]
     assert grad.abs().sum() > 0  # the zero weights still get a gradient
     default = make_sim(spec)
-    assert not torch.allclose(default.rollout(target, latent), default.rollout(target, 5 * latent + 1))
+    assert not torch.allclose(
+        default.rollout(target, latent), default.rollout(target, 5 * latent + 1)
+    )
     with pytest.raises(ValueError, match="latent_init"):
         make_sim(spec, latent_init="small")
