@@ -785,3 +785,22 @@ def test_test_time_optimisation_is_a_point_of_the_speed_chart(sweep, tmp_path):
     assert any("bad.json" in w and "tto.rollout_mse" in w for w in rep.warnings)
     with pytest.raises(ReportInputError, match="--tto"):
         build_report([sweep], tmp_path / "out2", tto=[tmp_path / "missing.json"])
+
+
+def test_settings_added_for_run_directories_also_compare_as_their_old_default(tmp_path):
+    """simulator.hparams.latent_init came after runs were saved: a run without it is a
+    'default' run, apart from a zero-initialised one and averaged with a 'default' one."""
+    for name, seed, extra in (("old", 0, ""), ("new", 1, "    latent_init: zero\n")):
+        d = tmp_path / name
+        _write_run(d, "scene_a", "peach", "both", seed, 1e-3, SPEED["peach"])
+        with (d / "config.yaml").open("a") as f:
+            f.write(f"simulator:\n  hparams:\n    width: 48\n{extra}")
+    by = {g.key.variant: g for g in group_runs(collect([tmp_path]).runs)}
+    assert sorted(by) == [
+        "simulator.hparams.latent_init=default",
+        "simulator.hparams.latent_init=zero",
+    ]
+    cfg = tmp_path / "new" / "config.yaml"
+    cfg.write_text(cfg.read_text().replace("latent_init: zero", "latent_init: default"))
+    (g,) = group_runs(collect([tmp_path]).runs)
+    assert g.n == 2 and g.key.variant == ""

@@ -26,7 +26,7 @@ from pathlib import Path
 import yaml
 
 from peach.errors import PeachError
-from peach.training.identity import DERIVED_KEYS, RESULT_NEUTRAL_KEYS, flatten
+from peach.training.identity import ADDED_DEFAULTS, DERIVED_KEYS, RESULT_NEUTRAL_KEYS, flatten
 
 METRICS_SUFFIX = "metrics.json"
 LATENTS_SUFFIX = "latents.npz"
@@ -38,8 +38,10 @@ BOOKKEEPING_KEYS = ("seed", *RESULT_NEUTRAL_KEYS, *DERIVED_KEYS)
 
 # Settings added after runs were recorded, with the value the code used before the key
 # existed: an older config lacking one is compared as if it held that value, so that runs
-# of the old and the new default are not averaged as seeds.
+# of the old and the new default are not averaged as seeds. The run-directory check's own
+# table (``ADDED_DEFAULTS``) is part of it, so a key added there counts here too.
 LEGACY_DEFAULTS: dict[str, object] = {
+    **ADDED_DEFAULTS,
     "simulator.hparams.output_scale": 1.0,
     "simulator.hparams.normalize_inputs": False,
     "trainer.targets_per_task": 1,
