@@ -90,6 +90,21 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tiny_data, uninterrupted
     assert len(rows) == len(ref) and rows[:-1] == ref[:-1]  # the last row holds timings
 
 
+def test_training_clock_stops_when_fit_ends(tmp_path):
+    """What runs after fit (loading the best checkpoint, testing) is not training time, so the
+    run's total never exceeds the earlier segments plus this one's fit."""
+    from peach.training.checkpoint import PeriodicCheckpoint
+
+    clock = PeriodicCheckpoint(tmp_path, every=1)
+    clock.load_state_dict({"train_seconds": 1.5})
+    clock.on_train_start(None, None)
+    time.sleep(0.02)
+    clock.on_train_end(None, None)
+    ended = clock.train_seconds()
+    time.sleep(0.05)
+    assert 1.52 <= ended == clock.train_seconds() == clock.state_dict()["train_seconds"]
+
+
 def test_finished_run_leaves_last_checkpoint_at_its_final_step(uninterrupted):
     ckpts = sorted(p.name for p in (uninterrupted / "checkpoints").iterdir())
     assert ckpts == ["best.ckpt", "last.ckpt"]

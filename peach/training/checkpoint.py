@@ -120,11 +120,15 @@ class PeriodicCheckpoint(Callback):
         self.path, self.every = Path(dirpath) / LAST, int(every)
         self._before = 0.0  # seconds of earlier segments, restored from the checkpoint
         self._start: float | None = None
+        self._end: float | None = None  # set when fit ends, so later reads do not grow
 
     def train_seconds(self) -> float:
-        """Training wall time so far, this segment included."""
-        now = 0.0 if self._start is None else time.perf_counter() - self._start
-        return self._before + now
+        """Training wall time so far, this segment included (up to the end of fit once it
+        has ended: loading the best checkpoint and testing are not training time)."""
+        if self._start is None:
+            return self._before
+        end = time.perf_counter() if self._end is None else self._end
+        return self._before + end - self._start
 
     def state_dict(self) -> dict:
         return {"train_seconds": self.train_seconds()}
@@ -133,7 +137,10 @@ class PeriodicCheckpoint(Callback):
         self._before = float(state_dict.get("train_seconds", 0.0))
 
     def on_train_start(self, trainer, pl_module) -> None:
-        self._start = time.perf_counter()
+        self._start, self._end = time.perf_counter(), None
+
+    def on_train_end(self, trainer, pl_module) -> None:
+        self._end = time.perf_counter()
 
     def on_train_batch_end(self, trainer, pl_module, outputs, batch, batch_idx) -> None:
         step = trainer.global_step
