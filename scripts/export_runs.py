@@ -17,6 +17,10 @@ run's ``metrics.json``) with ``<dest>/<method>_seed<k>.yaml`` (its config) besid
 refuses to overwrite a pair from another run directory of the same name. ``--name`` sets
 the file name from the run's ``metrics.json`` fields, e.g. ``ablation_aux_{aux}_seed{seed}``
 for the ablations (default ``{method}_seed{seed}``).
+
+Configs are copied with ``data_dir`` set to the project default (``data``): where the
+datasets lay on the machine that trained is not part of the result (run identity ignores
+it), and the committed files name nothing outside the repository.
 """
 
 from __future__ import annotations
@@ -24,12 +28,19 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
 import shutil
 from pathlib import Path
 
 import numpy as np
 
 FILES = ("metrics.json", "config.yaml", "latents.npz", "qualitative.npz")
+DATA_DIR_LINE = re.compile(r"^data_dir:.*$", re.MULTILINE)
+
+
+def copy_config(src: Path, dst: Path) -> None:
+    """Copy a run's resolved ``config.yaml`` with its top-level ``data_dir`` set to ``data``."""
+    dst.write_text(DATA_DIR_LINE.sub("data_dir: data", src.read_text()))
 
 
 def slim_qualitative(src: Path, dst: Path) -> None:
@@ -58,6 +69,8 @@ def export(root: Path, dest: Path) -> list[Path]:
                 continue
             if name == "qualitative.npz":
                 slim_qualitative(src, target / name)
+            elif name == "config.yaml":
+                copy_config(src, target / name)
             else:
                 shutil.copy2(src, target / name)
         out.append(target)
@@ -88,7 +101,7 @@ def export_pairs(
             raise SystemExit(f"{m.parent} and {seen[name]} both give {name}: export them apart")
         seen[name] = m.parent
         shutil.copy2(m, dest / f"{name}.json")
-        shutil.copy2(cfg, dest / f"{name}.yaml")
+        copy_config(cfg, dest / f"{name}.yaml")
         out.append(dest / f"{name}.json")
     return out
 

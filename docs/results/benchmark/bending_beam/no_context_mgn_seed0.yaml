@@ -125,7 +125,7 @@ logger:
   project: peach
   entity: null
 seed: 0
-data_dir: /work/data
+data_dir: data
 data_jobs: 2
 experiment_name: default
 ckpt_path: null

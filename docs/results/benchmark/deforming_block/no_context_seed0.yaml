@@ -117,7 +117,7 @@ logger:
   project: peach
   entity: null
 seed: 0
-data_dir: /work/data
+data_dir: data
 data_jobs: 2
 experiment_name: main_results
 ckpt_path: null

@@ -137,7 +137,7 @@ logger:
   project: peach
   entity: null
 seed: 1
-data_dir: /work/data
+data_dir: data
 data_jobs: 2
 experiment_name: main_results
 ckpt_path: null

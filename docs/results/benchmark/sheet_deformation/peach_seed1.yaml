@@ -145,7 +145,7 @@ logger:
   project: peach
   entity: null
 seed: 1
-data_dir: /work/data
+data_dir: data
 data_jobs: 2
 experiment_name: default
 ckpt_path: null
