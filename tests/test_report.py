@@ -804,3 +804,23 @@ def test_settings_added_for_run_directories_also_compare_as_their_old_default(tm
     cfg.write_text(cfg.read_text().replace("latent_init: zero", "latent_init: default"))
     (g,) = group_runs(collect([tmp_path]).runs)
     assert g.n == 2 and g.key.variant == ""
+
+
+@pytest.mark.parametrize(
+    "aux, losses, groups",
+    [("none", "", 1), ("param", "  losses:\n    param:\n      scale: 0.02\n", 2)],
+)
+def test_aux_schedule_splits_seeds_only_where_an_aux_loss_exists(tmp_path, aux, losses, groups):
+    """A scene default that delays the aux losses changes nothing for a method without one:
+    its runs from before and after the change are seeds of one group."""
+    for seed, start in ((0, 0), (1, 3000)):
+        d = tmp_path / f"run{seed}"
+        _write_run(d, "scene_a", "oracle", aux, seed, 1e-3, SPEED["peach"])
+        cfg = (d / "config.yaml").read_text()
+        schedule = f"  weight: 1.0\n  start_step: {start}\n  ramp_steps: {start // 3}\n{losses}"
+        cfg = cfg.replace(f"aux:\n  name: {aux}\n", f"aux:\n  name: {aux}\n{schedule}")
+        (d / "config.yaml").write_text(cfg + f"  aux_start_step: {start}\n")
+    found = group_runs(collect([tmp_path]).runs)
+    assert len(found) == groups, [g.key.variant for g in found]
+    if groups == 2:
+        assert all("aux.start_step" in g.key.variant for g in found)

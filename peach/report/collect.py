@@ -220,6 +220,13 @@ def _bookkeeping(key: str) -> bool:
     return any(key == b or key.startswith(b + ".") for b in BOOKKEEPING_KEYS)
 
 
+_AUX_SCHEDULE_KEYS = frozenset(
+    f"{section}{name}"
+    for section in ("aux.", "sizes.aux_")
+    for name in ("weight", "start_step", "ramp_steps")
+)
+
+
 def _settings(cfg: dict | None) -> dict[str, object] | None:
     if cfg is None:
         return None
@@ -228,6 +235,10 @@ def _settings(cfg: dict | None) -> dict[str, object] | None:
         section = key.rsplit(".", 1)[0] + "."
         if key not in flat and any(k.startswith(section) for k in flat):
             flat[key] = value
+    if not any(k.startswith("aux.losses.") for k in flat):
+        # without an aux loss its weight and schedule change nothing: runs that differ only
+        # there (a scene default changed for the methods that have one) are seeds of one group
+        flat = {k: v for k, v in flat.items() if k not in _AUX_SCHEDULE_KEYS}
     return flat
 
 
