@@ -19,6 +19,7 @@ from peach_plugins.encoders.gnn_encoder import (
     build_space_time_edges,
     knn_excluding_self,
 )
+from peach_plugins.encoders.peach_encoder.patches import farthest_point_sample
 
 SPEC = ModelSpec(dim=2, n_params=3, n_frames=10, n_observed=5, n_points=40, latent_dim=16)
 SMALL = dict(n_centres=10, patch_size=6, token_dim=8, pointnet_hidden=(16,), n_layers=2, width=16)
@@ -156,6 +157,34 @@ def test_fewer_points_than_centres_and_node_tokens():
     assert torch.isfinite(one(_batch(spec=spec)).latents).all()
 
 
+@pytest.mark.parametrize(
+    "points, ratio, per_frame", [(None, None, 10), (20, None, 10), (20, 0.1, 2), (None, 0.1, 4)]
+)
+def test_cpu_clouds_and_centre_ratio(points, ratio, per_frame):
+    """``points_per_frame`` subsamples each frame as PEACH's encoder does; ``centre_ratio``
+    takes ceil(ratio * points) centres, capped at ``n_centres``."""
+    enc = _encoder(points_per_frame=points, centre_ratio=ratio)
+    out = enc(_batch())
+    m = enc.n_tokens(SPEC.n_observed, SPEC.n_points)
+    assert m == SPEC.n_observed * per_frame
+    assert out.tokens.shape == (2, 3, m, enc.token_dim)
+    assert torch.isfinite(out.latents).all()
+    if points is not None:  # every centre is one of the points kept by the same FPS as PEACH's
+        kept = farthest_point_sample(_batch().context.pc_pos[1, 1].double(), points)
+        frames = _batch().context.pc_pos[1, 1]
+        pool = torch.stack([frames[f, kept[f]] for f in range(frames.shape[0])])
+        centres = out.token_pos[1, 1, :, :-1].view(SPEC.n_observed, per_frame, -1)
+        dist = torch.cdist(centres.double(), pool.double()).amin(-1)
+        assert dist.max() < 1e-5
+
+
+def test_paper_centre_count_under_the_ratio():
+    """The paper's 52 centres of 512 (and 1,024) points survive the CPU rule."""
+    for p in (512, 1024):
+        assert GnnEncoder(SPEC, centre_ratio=0.1).n_centres_per_frame(p) == 52
+    assert GnnEncoder(SPEC, centre_ratio=0.1).n_centres_per_frame(64) == 7
+
+
 def test_gradients_reach_every_parameter():
     enc = _encoder(frame_stride=2)
     enc(_batch()).latents.square().sum().backward()
@@ -225,6 +254,10 @@ def test_bad_config_and_data():
         GnnEncoder(SPEC, activation="nope")
     with pytest.raises(ConfigError):
         GnnEncoder(SPEC, token_source="transformer")
+    with pytest.raises(ConfigError, match="centre_ratio"):
+        GnnEncoder(SPEC, centre_ratio=0.0)
+    with pytest.raises(ConfigError, match="points_per_frame"):
+        GnnEncoder(SPEC, points_per_frame=0)
     with pytest.raises(ConfigError):
         GnnEncoder(ModelSpec(dim=2, n_params=1, n_frames=4, n_observed=2, n_points=8, latent_dim=0))
     batch = _batch()

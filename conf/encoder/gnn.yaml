@@ -7,3 +7,5 @@ hparams:
   n_layers: 5
   width: ${sizes.encoder_width}
   frame_stride: ${sizes.frame_stride}
+  points_per_frame: ${sizes.points_per_frame}  # the clouds PEACH and PSTNet see
+  centre_ratio: 0.1  # centres per frame: ceil(0.1 x points), at most n_centres (52 of 512)

@@ -39,6 +39,8 @@ ADDED_DEFAULTS: dict[str, object] = {
     "trainer.strategy": "auto",
     "trainer.num_nodes": 1,
     "simulator.hparams.latent_init": "default",
+    "encoder.hparams.points_per_frame": None,
+    "encoder.hparams.centre_ratio": None,
 }
 # the raw size tables: their effect is the resolved ``sizes`` node, which is compared
 DERIVED_KEYS = ("scene.sizes", "preset.sizes")

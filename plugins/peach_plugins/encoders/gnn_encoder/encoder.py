@@ -2,10 +2,13 @@
 
 Per context trajectory of K observed frames of P points:
 
-1. optional CPU-size subsampling: every ``frame_stride``-th observed frame;
-2. per frame, ``M = min(n_centres, P)`` centres by FPS (started at the point nearest the
-   frame's centroid, so the result does not depend on the point order) and the
-   ``patch_size`` nearest points of each centre (the centre included);
+1. optional CPU-size subsampling: every ``frame_stride``-th observed frame and an FPS subset
+   of ``points_per_frame`` points per frame, the same clouds PEACH and PSTNet see;
+2. per frame, ``M`` centres by FPS (started at the point nearest the frame's centroid, so
+   the result does not depend on the point order) and the ``patch_size`` nearest points of
+   each centre (the centre included). ``M = min(n_centres, P)``, or with ``centre_ratio`` set
+   ``min(n_centres, ceil(centre_ratio * P))``: 52 at the paper's 512 and 1,024 points with
+   ratio 0.1, and at a CPU cloud size the tokens shrink with the points as PEACH's do;
 3. PointNet patch tokens: a shared MLP on ``[neighbour - centre, onehot(type)]``, max-pooled
    over the patch -> ``token_dim``;
 4. node features ``MLP([token, FF(t)])`` (Fourier features of the frame's normalised time t);
@@ -27,6 +30,7 @@ passing, ``token_dim = width``) and their space-time centres ``(c, tau * t)``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import torch
@@ -90,6 +94,8 @@ class GnnEncoder(ContextEncoder):
         time_lambda_min: float = 0.05,
         time_lambda_max: float = 4.0,
         frame_stride: int = 1,
+        points_per_frame: int | None = None,
+        centre_ratio: float | None = None,
         n_point_types: int = 2,
         activation: str = "leaky_relu",
         tau: float = 16.0,
@@ -103,6 +109,10 @@ class GnnEncoder(ContextEncoder):
             raise ConfigError(
                 "n_centres, patch_size, token_dim, width, mlp_layers and frame_stride must be >= 1"
             )
+        if points_per_frame is not None and points_per_frame < 1:
+            raise ConfigError(f"points_per_frame must be >= 1 or None, got {points_per_frame}")
+        if centre_ratio is not None and not 0 < centre_ratio <= 1:
+            raise ConfigError(f"centre_ratio must be in (0, 1] or None, got {centre_ratio}")
         if n_layers < 0 or within_k < 0 or any(int(k) < 0 for k in temporal_k):
             raise ConfigError("n_layers, within_k and temporal_k must be >= 0")
         if width % n_heads:
@@ -119,6 +129,8 @@ class GnnEncoder(ContextEncoder):
         self.temporal_k = tuple(int(k) for k in temporal_k)
         self.width = int(width)
         self.frame_stride = int(frame_stride)
+        self.points_per_frame = None if points_per_frame is None else int(points_per_frame)
+        self.centre_ratio = None if centre_ratio is None else float(centre_ratio)
         self.n_point_types = int(n_point_types)
         self.tau = float(tau)
         self.token_source = token_source
@@ -140,16 +152,25 @@ class GnnEncoder(ContextEncoder):
         self.norm = nn.LayerNorm(width)
         self.pool = AttentionPool(width, n_heads, out_dim=self.latent_dim)
 
+    def n_centres_per_frame(self, n_points: int) -> int:
+        """Centres of a frame of ``n_points`` points (after ``points_per_frame``)."""
+        m = min(self.n_centres, n_points)
+        if self.centre_ratio is not None:
+            m = min(m, math.ceil(self.centre_ratio * n_points))
+        return m
+
     def n_tokens(self, n_frames: int, n_points: int) -> int:
         """Graph nodes (= tokens) per context for ``n_frames`` observed frames of ``n_points``."""
         k = -(-n_frames // self.frame_stride)
-        return k * min(self.n_centres, n_points)
+        if self.points_per_frame is not None:
+            n_points = min(n_points, self.points_per_frame)
+        return k * self.n_centres_per_frame(n_points)
 
     # ---- stages -------------------------------------------------------------------------
     def tokenize(self, frames: Tensor, types: Tensor) -> tuple[Tensor, Tensor]:
         """Per-frame PointNet patches: ``frames [F, P, D]``, ``types [F, P]`` ->
         (tokens ``[F, M, token_dim]``, centres ``[F, M, D]``)."""
-        m = min(self.n_centres, frames.shape[1])
+        m = self.n_centres_per_frame(frames.shape[1])
         centre_idx = farthest_point_sample(frames, m, backend=self.fps_backend)  # [F, M]
         centres = batched_gather(frames, centre_idx)
         nbr = knn(centres, frames, self.patch_size)  # [F, M, k]
@@ -181,9 +202,15 @@ class GnnEncoder(ContextEncoder):
 
     def forward(self, batch: TaskBatch) -> EncoderOutput:
         b, c = batch.context.mask.shape
-        f = real_context_frames(batch.context, self.spec.dim, self.frame_stride)
+        f = real_context_frames(
+            batch.context,
+            self.spec.dim,
+            self.frame_stride,
+            self.points_per_frame,
+            lambda frames, n: farthest_point_sample(frames, n, backend=self.fps_backend),
+        )
         g, k, p, d = f.pos.shape
-        m = min(self.n_centres, p)
+        m = self.n_centres_per_frame(p)
         rows, time = f.rows, f.time  # [G], [G, K]
         if g == 0:  # no real context at all: nothing to encode
             z = f.pos.new_zeros
