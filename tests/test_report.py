@@ -824,3 +824,19 @@ def test_aux_schedule_splits_seeds_only_where_an_aux_loss_exists(tmp_path, aux, 
     assert len(found) == groups, [g.key.variant for g in found]
     if groups == 2:
         assert all("aux.start_step" in g.key.variant for g in found)
+
+
+def test_a_step_count_from_the_command_line_or_the_scene_default_is_one_group(tmp_path):
+    """``trainer.max_steps=16000`` on the command line and a scene default of 16,000 steps
+    differ only in ``sizes.max_steps``; a different ``trainer.max_steps`` still splits."""
+    for name, seed, sizes_steps, trainer_steps in (
+        ("cli", 0, 8000, 16000),
+        ("default", 1, 16000, 16000),
+        ("other", 2, 16000, 12000),
+    ):
+        d = tmp_path / name
+        _write_run(d, "scene_a", "oracle", "none", seed, 1e-3, SPEED["peach"])
+        with (d / "config.yaml").open("a") as f:
+            f.write(f"  max_steps: {sizes_steps}\ntrainer:\n  max_steps: {trainer_steps}\n")
+    found = {g.key.variant: g.n for g in group_runs(collect([tmp_path]).runs)}
+    assert found == {"trainer.max_steps=16000": 2, "trainer.max_steps=12000": 1}, found

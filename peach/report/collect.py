@@ -34,7 +34,10 @@ QUALITATIVE_SUFFIX = "qualitative.npz"
 
 # Config keys (and key prefixes) that never make two runs different experiments: the seed
 # (the replicates) and the settings that change no result (peach.training.identity).
-BOOKKEEPING_KEYS = ("seed", *RESULT_NEUTRAL_KEYS, *DERIVED_KEYS)
+# ``sizes.max_steps`` only feeds ``trainer.max_steps``, which is compared (and the steps
+# trained are part of the group key): a run given ``trainer.max_steps=N`` on the command line
+# and one whose scene default became N are seeds of one group.
+BOOKKEEPING_KEYS = ("seed", *RESULT_NEUTRAL_KEYS, *DERIVED_KEYS, "sizes.max_steps")
 
 # Settings added after runs were recorded, with the value the code used before the key
 # existed: an older config lacking one is compared as if it held that value, so that runs
