@@ -87,7 +87,7 @@ method_style:
   color: '#ff9da7'
   order: 7
 trainer:
-  max_steps: 8000
+  max_steps: 16000
   batch_size: 2
   val_every: 500
   checkpoint_every: 500

@@ -69,6 +69,7 @@ simulator:
     output_scale: null
     normalize_inputs: true
     time_patch: 10
+    latent_init: default
 aux:
   name: none
   weight: 1.0
@@ -91,7 +92,7 @@ method_style:
   color: '#222222'
   order: 4
 trainer:
-  max_steps: 8000
+  max_steps: 16000
   batch_size: 2
   val_every: 500
   checkpoint_every: 500

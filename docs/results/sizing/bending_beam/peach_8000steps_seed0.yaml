@@ -82,7 +82,6 @@ simulator:
     output_scale: null
     normalize_inputs: true
     time_patch: 10
-    latent_init: default
 aux:
   name: both
   weight: 1.0
@@ -113,7 +112,7 @@ method_style:
   color: '#f28e2b'
   order: 0
 trainer:
-  max_steps: 16000
+  max_steps: 8000
   batch_size: 2
   val_every: 500
   checkpoint_every: 500

@@ -52,7 +52,7 @@ preset:
     - 7
     - 8
 encoder:
-  name: none
+  name: oracle
   hparams: {}
 aggregator:
   name: mean
@@ -69,7 +69,6 @@ simulator:
     output_scale: null
     normalize_inputs: true
     time_patch: 10
-    latent_init: default
 aux:
   name: none
   weight: 1.0
@@ -86,13 +85,13 @@ augment:
   - 0.05
   - 0.25
   sporadic_fraction: 0.01
-method_name: no_context
+method_name: oracle
 method_style:
-  label: No Context
-  color: '#e15759'
-  order: 5
+  label: Oracle
+  color: '#222222'
+  order: 4
 trainer:
-  max_steps: 16000
+  max_steps: 8000
   batch_size: 2
   val_every: 500
   checkpoint_every: 500
@@ -129,7 +128,7 @@ logger:
   csv: true
   project: peach
   entity: null
-seed: 0
+seed: 1
 data_dir: data
 data_jobs: 2
 experiment_name: default

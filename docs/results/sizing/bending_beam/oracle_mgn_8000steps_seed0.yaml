@@ -58,18 +58,13 @@ aggregator:
   name: mean
   hparams: {}
 simulator:
-  name: mango
+  name: mgn
   hparams:
     width: 48
     n_blocks: 8
-    kernel_size: 7
-    mlp_layers: 2
-    decoder_layers: 2
-    time_dim: 32
-    output_scale: null
-    normalize_inputs: true
-    time_patch: 10
-    latent_init: default
+    noise_std: 0.0007
+    steps_per_sample: 4
+    activation: leaky_relu
 aux:
   name: none
   weight: 1.0
@@ -86,13 +81,13 @@ augment:
   - 0.05
   - 0.25
   sporadic_fraction: 0.01
-method_name: oracle
+method_name: oracle_mgn
 method_style:
-  label: Oracle
-  color: '#222222'
-  order: 4
+  label: Oracle (MGN)
+  color: '#8c8c8c'
+  order: 6
 trainer:
-  max_steps: 16000
+  max_steps: 8000
   batch_size: 2
   val_every: 500
   checkpoint_every: 500
