@@ -22,7 +22,16 @@ from peach_plugins.encoders.gnn_encoder import (
 from peach_plugins.encoders.peach_encoder.patches import farthest_point_sample
 
 SPEC = ModelSpec(dim=2, n_params=3, n_frames=10, n_observed=5, n_points=40, latent_dim=16)
-SMALL = dict(n_centres=10, patch_size=6, token_dim=8, pointnet_hidden=(16,), n_layers=2, width=16)
+# centre_ratio None: every test below sees exactly n_centres centres a frame
+SMALL = dict(
+    n_centres=10,
+    patch_size=6,
+    token_dim=8,
+    pointnet_hidden=(16,),
+    n_layers=2,
+    width=16,
+    centre_ratio=None,
+)
 
 
 def _batch(seed: int = 0, spec: ModelSpec = SPEC, **kw) -> TaskBatch:
@@ -181,8 +190,8 @@ def test_cpu_clouds_and_centre_ratio(points, ratio, per_frame):
 def test_paper_centre_count_under_the_ratio():
     """The paper's 52 centres of 512 (and 1,024) points survive the CPU rule."""
     for p in (512, 1024):
-        assert GnnEncoder(SPEC, centre_ratio=0.1).n_centres_per_frame(p) == 52
-    assert GnnEncoder(SPEC, centre_ratio=0.1).n_centres_per_frame(64) == 7
+        assert GnnEncoder(SPEC).n_centres_per_frame(p) == 52
+    assert GnnEncoder(SPEC).n_centres_per_frame(64) == 7
 
 
 def test_gradients_reach_every_parameter():

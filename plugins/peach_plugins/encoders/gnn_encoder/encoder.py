@@ -6,9 +6,9 @@ Per context trajectory of K observed frames of P points:
    of ``points_per_frame`` points per frame, the same clouds PEACH and PSTNet see;
 2. per frame, ``M`` centres by FPS (started at the point nearest the frame's centroid, so
    the result does not depend on the point order) and the ``patch_size`` nearest points of
-   each centre (the centre included). ``M = min(n_centres, P)``, or with ``centre_ratio`` set
-   ``min(n_centres, ceil(centre_ratio * P))``: 52 at the paper's 512 and 1,024 points with
-   ratio 0.1, and at a CPU cloud size the tokens shrink with the points as PEACH's do;
+   each centre (the centre included). ``M = min(n_centres, ceil(centre_ratio * P))``: 52 at
+   the paper's 512 and 1,024 points with the default ratio 0.1, and at a CPU cloud size the
+   tokens shrink with the points as PEACH's do (``centre_ratio=None``: ``min(n_centres, P)``);
 3. PointNet patch tokens: a shared MLP on ``[neighbour - centre, onehot(type)]``, max-pooled
    over the patch -> ``token_dim``;
 4. node features ``MLP([token, FF(t)])`` (Fourier features of the frame's normalised time t);
@@ -95,7 +95,7 @@ class GnnEncoder(ContextEncoder):
         time_lambda_max: float = 4.0,
         frame_stride: int = 1,
         points_per_frame: int | None = None,
-        centre_ratio: float | None = None,
+        centre_ratio: float | None = 0.1,
         n_point_types: int = 2,
         activation: str = "leaky_relu",
         tau: float = 16.0,
