@@ -192,6 +192,7 @@ def test_paper_centre_count_under_the_ratio():
     for p in (512, 1024):
         assert GnnEncoder(SPEC).n_centres_per_frame(p) == 52
     assert GnnEncoder(SPEC).n_centres_per_frame(64) == 7
+    assert GnnEncoder(SPEC).n_centres_per_frame(70) == 7  # 0.1 * 70 is 7.000000000000001
 
 
 def test_gradients_reach_every_parameter():

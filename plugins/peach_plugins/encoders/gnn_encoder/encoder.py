@@ -156,7 +156,8 @@ class GnnEncoder(ContextEncoder):
         """Centres of a frame of ``n_points`` points (after ``points_per_frame``)."""
         m = min(self.n_centres, n_points)
         if self.centre_ratio is not None:
-            m = min(m, math.ceil(self.centre_ratio * n_points))
+            # the tolerance keeps an exact product (0.1 * 70 = 7.000000000000001) from rounding up
+            m = min(m, math.ceil(self.centre_ratio * n_points - 1e-9))
         return m
 
     def n_tokens(self, n_frames: int, n_points: int) -> int:
