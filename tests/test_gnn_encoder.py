@@ -19,7 +19,7 @@ from peach_plugins.encoders.gnn_encoder import (
     build_space_time_edges,
     knn_excluding_self,
 )
-from peach_plugins.encoders.peach_encoder.patches import farthest_point_sample
+from peach_plugins.encoders.peach_encoder.patches import batched_gather, farthest_point_sample
 
 SPEC = ModelSpec(dim=2, n_params=3, n_frames=10, n_observed=5, n_points=40, latent_dim=16)
 # centre_ratio None: every test below sees exactly n_centres centres a frame
@@ -172,16 +172,15 @@ def test_fewer_points_than_centres_and_node_tokens():
 def test_cpu_clouds_and_centre_ratio(points, ratio, per_frame):
     """``points_per_frame`` subsamples each frame as PEACH's encoder does; ``centre_ratio``
     takes ceil(ratio * points) centres, capped at ``n_centres``."""
-    enc = _encoder(points_per_frame=points, centre_ratio=ratio)
-    out = enc(_batch())
+    enc, batch = _encoder(points_per_frame=points, centre_ratio=ratio), _batch()
+    out = enc(batch)
     m = enc.n_tokens(SPEC.n_observed, SPEC.n_points)
     assert m == SPEC.n_observed * per_frame
     assert out.tokens.shape == (2, 3, m, enc.token_dim)
     assert torch.isfinite(out.latents).all()
     if points is not None:  # every centre is one of the points kept by the same FPS as PEACH's
-        kept = farthest_point_sample(_batch().context.pc_pos[1, 1].double(), points)
-        frames = _batch().context.pc_pos[1, 1]
-        pool = torch.stack([frames[f, kept[f]] for f in range(frames.shape[0])])
+        frames = batch.context.pc_pos[1, 1]  # [K, P, D]
+        pool = batched_gather(frames, farthest_point_sample(frames, points))
         centres = out.token_pos[1, 1, :, :-1].view(SPEC.n_observed, per_frame, -1)
         dist = torch.cdist(centres.double(), pool.double()).amin(-1)
         assert dist.max() < 1e-5
