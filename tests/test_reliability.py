@@ -71,6 +71,8 @@ def test_killed_run_resumes_to_the_uninterrupted_result(tiny_data, uninterrupted
 
     p = _train(tiny_data, tmp_path, *RESUMABLE, "trainer.ema_decay=0.9")  # the same command
     assert f"step {killed_at}" in p.stdout + p.stderr
+    # the sampler continues mid-epoch, so Lightning's warning that it cannot is not shown
+    assert "not resumable" not in p.stdout + p.stderr
     a = json.loads((uninterrupted / "metrics.json").read_text())
     b = json.loads((tmp_path / "metrics.json").read_text())
     assert b["train"]["resumed_from_step"] == killed_at and b["train"]["steps"] == 30

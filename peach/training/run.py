@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import logging
 import time
+import warnings
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -202,7 +203,11 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
     try:
         t0 = time.perf_counter()
         ckpt = str(plan.checkpoint) if plan.checkpoint else None
-        trainer.fit(model, datamodule=data, ckpt_path=ckpt)
+        with warnings.catch_warnings():
+            # Lightning cannot see that the episode sampler continues mid-epoch by itself
+            # (``start_step``), so it warns that a resumed run may be unreliable; it is not
+            warnings.filterwarnings("ignore", message=r".*dataloader is not resumable")
+            trainer.fit(model, datamodule=data, ckpt_path=ckpt)
         wall = time.perf_counter() - t0
         if not trainer.is_global_zero:
             return {}  # the first process tests the model and writes the run's files
