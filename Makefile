@@ -16,8 +16,7 @@ TEST_WORKERS ?= 2
 
 setup: $(STAMP)
 
-# torch is pinned and installed first: a CPU build of 2.13.0 is available locally, while an
-# unpinned resolve would pull a multi-GB CUDA build.
+# torch is pinned and installed first: an unpinned resolve could pull a multi-GB CUDA build.
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --disable-pip-version-check torch==2.13.0

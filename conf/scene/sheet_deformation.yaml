@@ -7,8 +7,8 @@ collider_radius: 1.0  # collider-object graph edges (this scene has no collider 
 
 # Sizes: the preset's table (conf/preset/<preset>.yaml) with the entries below overridden.
 # The quasi-static ramp is smooth in time, so 10-frame patches (5 latent frames) lose little
-# and make a step ~1.5x cheaper than 5-frame ones; at 2,000 steps the simulator had not yet
-# learned the response to the loads (docs/results/benchmark.md), hence the longer schedule.
+# and make a step ~1.5x cheaper than 5-frame ones; 2,000 steps end inside the early plateau,
+# before the simulator learns the response to the loads (docs/results/benchmark.md).
 # The aux losses start at step 3,000 and ramp in over 1,000 steps: from step 0 they held
 # PEACH on the early plateau for all 10,000 steps (2 seeds), held off both seeds learn
 # the material (docs/results/benchmark.md).

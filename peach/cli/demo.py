@@ -178,11 +178,9 @@ def report(results: dict[str, dict]) -> str:
             f"{name:<12}{m['1']:>12.3e}{m[big]:>12.3e}{r['train']['steps']:>8}"
             f"{r['train']['wall_s']:>10.0f}"
         )
+    lines.append(f"No Context / PEACH at C={big}: {n[big] / p[big]:.2f}x   (paper: 35x)")
     lines.append(
-        f"No Context / PEACH at C={big}: {n[big] / p[big]:.2f}x   (paper: 35x; bar here: > 5x)"
-    )
-    lines.append(
-        f"PEACH MSE at C=1 / C={big}: {p['1'] / p[big]:.2f}   (bar: >= 1, more context must not hurt)"
+        f"PEACH MSE at C=1 / C={big}: {p['1'] / p[big]:.2f}   (>= 1: more context does not hurt)"
     )
     return "\n".join(lines)
 

@@ -495,7 +495,7 @@ def _qualitative_section(out: Path, scenes, rows, groups, warnings: list[str]) -
         reason = (
             "no qualitative.npz could be used (see Notes)"
             if not_used
-            else "no run has a qualitative.npz (runs trained before peach-train wrote it)"
+            else "no run has a qualitative.npz"
         )
         return Section("qualitative", False, reason)
     sec = Section("qualitative", True, data={"panels": panels})

@@ -2,8 +2,8 @@
 
 ``qualitative.npz`` (written by ``peach.training.run``, see docs/training.md) holds, in world
 units: ``truth`` and ``pred`` [T, N, D], ``cells`` [F, 3], ``node_type`` [N], context clouds
-``context_pc`` [C', K, P, D] and ``context_pc_type`` [C', K, P] (runs now store the first
-context trajectory only, C' = 1; earlier ones all C), ``context_frames`` [K], the ``task``
+``context_pc`` [C', K, P, D] and ``context_pc_type`` [C', K, P] (C' = 1: the first context
+trajectory; files of older versions hold all C), ``context_frames`` [K], the ``task``
 and ``target`` indices and, when present, ``n_context`` (C), ``pos_mean`` [D] /
 ``pos_scale`` (the position normalisation) and ``consumes`` (what the encoder reads).
 """

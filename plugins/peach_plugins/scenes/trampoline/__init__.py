@@ -69,7 +69,7 @@ def mass_bounds(diameter: float) -> tuple[float, float]:
 
 
 class Trampoline(Scene):
-    version = "3"  # 2: 25 x 25 grid (was 24 x 24); 3: the small preset's 13 x 13 sheet
+    version = "3"  # 3: the full 25 x 25 sheet and the small preset's 13 x 13 sheet
     name = "trampoline"
     dim = 3
     dt = FRAME_DT  # s between stored frames (8 ms)
