@@ -14,7 +14,9 @@ place for every ``qualitative.npz`` under ``<dir>``.
 
 ``--pairs`` writes the benchmark's layout instead: ``<dest>/<method>_seed<k>.json`` (the
 run's ``metrics.json``) with ``<dest>/<method>_seed<k>.yaml`` (its config) beside it, and
-refuses to overwrite a pair from another run directory of the same name. ``--name`` sets
+refuses to overwrite a pair from another run directory of the same name; the run's
+``qualitative.npz`` and ``latents.npz`` go beside them as ``<name>.qualitative.npz`` (slimmed
+as above) and ``<name>.latents.npz``, for the report's rollout and latent figures. ``--name`` sets
 the file name from the run's ``metrics.json`` fields, e.g. ``ablation_aux_{aux}_seed{seed}``
 for the ablations (default ``{method}_seed{seed}``).
 
@@ -102,6 +104,10 @@ def export_pairs(
         seen[name] = m.parent
         shutil.copy2(m, dest / f"{name}.json")
         copy_config(cfg, dest / f"{name}.yaml")
+        if (m.parent / "qualitative.npz").exists():
+            slim_qualitative(m.parent / "qualitative.npz", dest / f"{name}.qualitative.npz")
+        if (m.parent / "latents.npz").exists():
+            shutil.copy2(m.parent / "latents.npz", dest / f"{name}.latents.npz")
         out.append(dest / f"{name}.json")
     return out
 

@@ -4,7 +4,10 @@ import importlib.util
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from peach.report.collect import latents_path_for, qualitative_path_for
 
 SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "export_runs.py"
 
@@ -37,6 +40,26 @@ def test_pairs_keep_the_metrics_and_drop_the_local_data_path(export_runs, tmp_pa
     cfg = (tmp_path / "out" / "peach_seed0.yaml").read_text()
     assert "data_dir: data\n" in cfg and "/somewhere" not in cfg
     assert "  data_dir_note: kept" in cfg  # only the top-level key is rewritten
+
+
+def test_pairs_carry_the_rollout_and_latent_files_the_report_reads(export_runs, tmp_path):
+    run = _run(tmp_path / "runs", "a", 0)
+    clouds = np.arange(3 * 2 * 4 * 2, dtype=np.float32).reshape(3, 2, 4, 2)  # [C, K, P, D]
+    np.savez(run / "qualitative.npz", context_pc=clouds, context_pc_type=np.zeros((3, 2, 4)))
+    np.savez(run / "latents.npz", z=np.ones((5, 8), dtype=np.float32))
+    (done,) = export_runs.export_pairs(tmp_path / "runs", tmp_path / "out")
+    q = qualitative_path_for(done)
+    assert q == tmp_path / "out" / "peach_seed0.qualitative.npz"
+    with np.load(q) as z:  # slimmed: the first context trajectory and the count
+        assert z["context_pc"].shape == (1, 2, 4, 2) and int(z["n_context"]) == 3
+        np.testing.assert_array_equal(z["context_pc"][0], clouds[0])
+    lat = latents_path_for(done)
+    assert lat == tmp_path / "out" / "peach_seed0.latents.npz"
+    with np.load(lat) as z:
+        np.testing.assert_array_equal(z["z"], np.ones((5, 8)))
+    # a pair without them has none, and a bare JSON file is no pair
+    (tmp_path / "out" / "other.json").write_text("{}")
+    assert qualitative_path_for(tmp_path / "out" / "other.json") is None
 
 
 def test_pairs_refuse_two_runs_of_one_name(export_runs, tmp_path):

@@ -6,6 +6,7 @@ a metrics file itself. Every file whose name ends in ``metrics.json`` counts, an
 with its config as ``<method>_seed<k>.yaml``): the contract's
 ``<run_dir>/metrics.json`` as well as collected copies such as ``peach_seed0_metrics.json``
 and ``no_context_seed0_metrics.json`` kept side by side in one folder (``docs/results/...``).
+A pair's rollout and latent files are ``<name>.qualitative.npz`` and ``<name>.latents.npz``.
 
 The run's resolved Hydra config supplies what ``metrics.json`` does not hold (model size,
 augmentation on/off, experiment name). It is ``config.yaml`` (or ``.hydra/config.yaml``) next to
@@ -284,12 +285,15 @@ def config_path_for(metrics_path: Path) -> Path | None:
 
 
 def _sibling(metrics_path: Path, suffix: str) -> Path | None:
-    """``<prefix><suffix>`` next to ``<prefix>metrics.json``, if there is one (a
-    ``<name>.json`` run pair has none)."""
+    """``<prefix><suffix>`` next to ``<prefix>metrics.json``, or ``<name>.<suffix>`` next to
+    a ``<name>.json`` run pair, if there is one."""
     d, name = metrics_path.parent, metrics_path.name
-    if not name.endswith(METRICS_SUFFIX):
+    if name.endswith(METRICS_SUFFIX):
+        f = d / f"{name[: -len(METRICS_SUFFIX)]}{suffix}"
+    elif is_run_pair(metrics_path):
+        f = d / f"{metrics_path.stem}.{suffix}"
+    else:
         return None
-    f = d / f"{name[: -len(METRICS_SUFFIX)]}{suffix}"
     return f if f.is_file() else None
 
 
