@@ -8,7 +8,7 @@ collider_radius: 1.0  # collider-object graph edges: within this many median edg
 # Sizes that differ from the preset's table (conf/preset/<preset>.yaml): the small size is
 # the sizing rule's choice (docs/results/benchmark.md, "Model size"), with the encoder on
 # 7 frames of 64 points and the simulator on 8-frame time patches, so that 10,000 steps fit
-# in ~33 minutes of PEACH training (docs/results/deforming_block_demo.md); the
+# in ~33-40 minutes of PEACH training (docs/results/deforming_block_demo.md); the
 # benchmark's runs of this size are in docs/results/benchmark.md.
 sizes:
   small:

@@ -4,89 +4,53 @@ scene:
   mgn_noise: 0.0007
   collider_radius: 1.0
   sizes:
-    tiny:
-      latent_dim: 16
-      encoder_width: 16
-      tokenizer_widths:
-      - 16
-      - 16
-      - 32
-      frame_stride: 1
-      points_per_frame: 32
-      simulator_width: 16
-      simulator_blocks: 1
-      simulator_time_patch: 1
-      batch_size: 2
-      max_steps: 4
-      val_every: 2
-      max_val_targets: 1
-      max_test_targets: 1
-      sdf_queries: 16
-      context_max: 2
-      test_context_sizes:
-      - 1
-      - 2
     small:
-      latent_dim: 64
-      encoder_width: 64
-      tokenizer_widths:
-      - 32
-      - 64
-      - 128
       frame_stride: 4
       points_per_frame: 64
-      simulator_width: 48
-      simulator_blocks: 8
       simulator_time_patch: 8
-      batch_size: 2
       max_steps: 10000
       val_every: 500
-      max_val_targets: 2
-      max_test_targets: null
-      sdf_queries: 128
-      context_max: 8
-      test_context_sizes:
-      - 1
-      - 2
-      - 3
-      - 4
-      - 5
-      - 6
-      - 7
-      - 8
-    paper:
-      latent_dim: 128
-      encoder_width: 128
-      tokenizer_widths:
-      - 128
-      - 256
-      - 512
-      frame_stride: 1
-      points_per_frame: null
-      simulator_width: 128
-      simulator_blocks: 15
-      simulator_time_patch: 1
-      batch_size: 1
-      max_steps: 500000
-      val_every: 5000
-      max_val_targets: null
-      max_test_targets: null
-      sdf_queries: 256
-      context_max: 8
-      test_context_sizes:
-      - 1
-      - 2
-      - 3
-      - 4
-      - 5
-      - 6
-      - 7
-      - 8
+      lr: 0.002
+      ema_decay: 0.998
 preset:
   name: small
   data: small
-  lr: 0.001
   weight_decay: 0.0001
+  sizes:
+    latent_dim: 64
+    encoder_width: 64
+    tokenizer_widths:
+    - 32
+    - 64
+    - 128
+    frame_stride: 2
+    points_per_frame: 128
+    pstnet_radius: auto
+    simulator_width: 48
+    simulator_blocks: 8
+    simulator_kernel: 7
+    simulator_mlp_layers: 2
+    batch_size: 2
+    max_steps: 2000
+    lr: 0.001
+    ema_decay: null
+    aux_weight: 1.0
+    aux_start_step: 0
+    aux_ramp_steps: 0
+    val_every: 200
+    max_val_targets: 2
+    max_test_targets: null
+    sdf_queries: 128
+    context_max: 8
+    test_context_sizes:
+    - 1
+    - 2
+    - 3
+    - 4
+    - 5
+    - 6
+    - 7
+    - 8
 encoder:
   name: none
   hparams: {}
@@ -99,20 +63,31 @@ simulator:
     width: 48
     n_blocks: 8
     kernel_size: 7
+    mlp_layers: 2
+    decoder_layers: 2
     time_dim: 32
     output_scale: null
     normalize_inputs: true
     time_patch: 8
+    latent_init: default
 aux:
   name: none
+  weight: 1.0
+  start_step: 0
+  ramp_steps: 0
   losses: {}
 augment:
   enabled: false
 method_name: no_context
+method_style:
+  label: No Context
+  color: '#e15759'
+  order: 5
 trainer:
   max_steps: 10000
   batch_size: 2
   val_every: 500
+  checkpoint_every: 500
   lr: 0.002
   weight_decay: 0.0001
   lr_schedule: cosine
@@ -134,13 +109,15 @@ trainer:
   - 8
   accelerator: cpu
   devices: 1
+  num_nodes: 1
+  strategy: auto
   precision: 32
   num_workers: 0
   detect_nan: true
   progress: false
   stability: true
 logger:
-  wandb: true
+  wandb: false
   csv: true
   project: peach
   entity: null
@@ -149,6 +126,7 @@ data_dir: data
 data_jobs: 2
 experiment_name: demo
 ckpt_path: null
+resume: true
 num_threads: 1
 jobs: 2
 skip_existing: true
@@ -162,11 +140,18 @@ sizes:
   - 128
   frame_stride: 4
   points_per_frame: 64
+  pstnet_radius: auto
   simulator_width: 48
   simulator_blocks: 8
-  simulator_time_patch: 8
+  simulator_kernel: 7
+  simulator_mlp_layers: 2
   batch_size: 2
   max_steps: 10000
+  lr: 0.002
+  ema_decay: 0.998
+  aux_weight: 1.0
+  aux_start_step: 0
+  aux_ramp_steps: 0
   val_every: 500
   max_val_targets: 2
   max_test_targets: null
@@ -181,3 +166,4 @@ sizes:
   - 6
   - 7
   - 8
+  simulator_time_patch: 8
