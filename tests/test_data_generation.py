@@ -1,5 +1,6 @@
 """peach-data: format contract, determinism across jobs, resume after SIGINT, bad input."""
 
+import os
 import shutil
 import signal
 import subprocess
@@ -231,3 +232,39 @@ def test_bad_shard_is_refused(tmp_path):
     p = run_cli("peach-data", "preset=tiny", f"data_dir={tmp_path / 'd'}", "shard=3/3", check=False)
     assert p.returncode == 2 and "shard='3/3': expected I/N with 0 <= I < N" in p.stderr
     assert not (tmp_path / "d").exists()
+
+
+def _blas_env() -> str | None:
+    import os
+
+    return os.environ.get("OPENBLAS_NUM_THREADS")
+
+
+def test_spawned_workers_run_blas_at_one_thread_unless_the_user_chose(monkeypatch):
+    """BLAS threads beyond the cores spin against the other workers; the user's choice wins."""
+    from concurrent.futures import ProcessPoolExecutor
+    from multiprocessing import get_context
+
+    from peach.data.generate import _one_blas_thread_in_children
+
+    def child_env() -> str | None:
+        with ProcessPoolExecutor(1, mp_context=get_context("spawn")) as pool:
+            return pool.submit(_blas_env).result()
+
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    with _one_blas_thread_in_children():
+        assert child_env() == "1"
+    assert _blas_env() is None  # the parent's environment is left as it was
+    monkeypatch.setenv("OPENBLAS_NUM_THREADS", "2")
+    with _one_blas_thread_in_children():
+        assert child_env() == "2"
+
+
+def test_peach_train_pins_blas_before_numpy_loads():
+    """A missing-data build runs the FEM inside ``peach-train``'s own process."""
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    code = "import os, sys, peach.cli.train; print(os.environ['OPENBLAS_NUM_THREADS'])"
+    p = subprocess.run(
+        [str(BIN / "python"), "-c", code], env=env, capture_output=True, text=True, check=True
+    )
+    assert p.stdout.strip() == "1"

@@ -11,6 +11,7 @@ import hydra
 from hydra.core.config_store import ConfigStore
 from omegaconf import DictConfig
 
+import peach.cli._threads  # noqa: F401  (before numpy: a missing-data build runs the FEM here)
 from peach.errors import PeachError
 from peach.paths import conf_dir
 from peach.registry import AGGREGATORS, ENCODERS, SIMULATORS

@@ -17,8 +17,9 @@ import os
 import shutil
 import signal
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass
 from multiprocessing import get_context
 from pathlib import Path
@@ -403,6 +404,24 @@ class _Job:
             shutil.rmtree(self.staging)
 
 
+_BLAS_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+
+
+@contextmanager
+def _one_blas_thread_in_children() -> Iterator[None]:
+    """Spawned workers inherit the environment: pin their BLAS to one thread unless the user
+    chose otherwise. Each worker runs one trajectory at a time, and BLAS threads beyond the
+    cores spin against each other (a tiny build inside a busy ``peach-train`` took 10x
+    longer)."""
+    unset = [v for v in _BLAS_VARS if v not in os.environ]
+    os.environ.update(dict.fromkeys(unset, "1"))
+    try:
+        yield
+    finally:
+        for v in unset:
+            os.environ.pop(v, None)
+
+
 def _run_all(
     scene_name: str,
     preset_name: str,
@@ -436,9 +455,12 @@ def _run_all(
                 unit_seconds.append(_run_unit(scene_name, preset_name, seed, u, out[u]))
                 bar.update()
             return
-        with ProcessPoolExecutor(
-            jobs, mp_context=get_context("spawn"), initializer=_worker_init
-        ) as pool:
+        with (
+            _one_blas_thread_in_children(),
+            ProcessPoolExecutor(
+                jobs, mp_context=get_context("spawn"), initializer=_worker_init
+            ) as pool,
+        ):
             pending = {
                 pool.submit(_run_unit, scene_name, preset_name, seed, u, out[u]) for u in units
             }
