@@ -57,6 +57,24 @@ def slim_qualitative(src: Path, dst: Path) -> None:
     os.replace(tmp, dst)
 
 
+def run_file(run: Path, name: str) -> Path | None:
+    """``run``'s file ``name``; the config may lie in Hydra's ``.hydra/`` instead."""
+    src = run / name
+    if not src.exists() and name == "config.yaml":
+        src = run / ".hydra" / "config.yaml"
+    return src if src.exists() else None
+
+
+def copy_run_file(src: Path, dst: Path) -> None:
+    """Copy one of a run's ``FILES``: clouds slimmed, the data directory generalised."""
+    if src.name == "qualitative.npz":
+        slim_qualitative(src, dst)
+    elif src.name == "config.yaml":
+        copy_config(src, dst)
+    else:
+        shutil.copy2(src, dst)
+
+
 def export(root: Path, dest: Path) -> list[Path]:
     out = []
     for m in sorted(root.rglob("metrics.json")):
@@ -64,19 +82,19 @@ def export(root: Path, dest: Path) -> list[Path]:
         target = dest / run.relative_to(root)
         target.mkdir(parents=True, exist_ok=True)
         for name in FILES:
-            src = run / name
-            if not src.exists() and name == "config.yaml":
-                src = run / ".hydra" / "config.yaml"
-            if not src.exists():
-                continue
-            if name == "qualitative.npz":
-                slim_qualitative(src, target / name)
-            elif name == "config.yaml":
-                copy_config(src, target / name)
-            else:
-                shutil.copy2(src, target / name)
+            if (src := run_file(run, name)) is not None:
+                copy_run_file(src, target / name)
         out.append(target)
     return out
+
+
+# where each of a run's FILES goes in the pairs layout, after the name
+PAIR_SUFFIX = {
+    "metrics.json": ".json",
+    "config.yaml": ".yaml",
+    "qualitative.npz": ".qualitative.npz",
+    "latents.npz": ".latents.npz",
+}
 
 
 def export_pairs(
@@ -87,14 +105,11 @@ def export_pairs(
     out, seen = [], {}
     dest.mkdir(parents=True, exist_ok=True)
     for m in sorted(root.rglob("metrics.json")):
-        if scene is not None and json.loads(m.read_text()).get("scene") != scene:
-            continue
-        cfg = m.parent / "config.yaml"
-        if not cfg.exists():
-            cfg = m.parent / ".hydra" / "config.yaml"
-        if not cfg.exists():
-            raise SystemExit(f"{m.parent}: no config.yaml beside metrics.json")
         d = json.loads(m.read_text())
+        if scene is not None and d.get("scene") != scene:
+            continue
+        if run_file(m.parent, "config.yaml") is None:
+            raise SystemExit(f"{m.parent}: no config.yaml beside metrics.json")
         try:
             name = pattern.format(**d)
         except KeyError as exc:
@@ -102,12 +117,9 @@ def export_pairs(
         if name in seen:
             raise SystemExit(f"{m.parent} and {seen[name]} both give {name}: export them apart")
         seen[name] = m.parent
-        shutil.copy2(m, dest / f"{name}.json")
-        copy_config(cfg, dest / f"{name}.yaml")
-        if (m.parent / "qualitative.npz").exists():
-            slim_qualitative(m.parent / "qualitative.npz", dest / f"{name}.qualitative.npz")
-        if (m.parent / "latents.npz").exists():
-            shutil.copy2(m.parent / "latents.npz", dest / f"{name}.latents.npz")
+        for file in FILES:
+            if (src := run_file(m.parent, file)) is not None:
+                copy_run_file(src, dest / f"{name}{PAIR_SUFFIX[file]}")
         out.append(dest / f"{name}.json")
     return out
 
