@@ -364,3 +364,26 @@ def test_auto_radius_follows_the_point_spacing():
         PstnetEncoder(SPEC, radius="auto", **SMALL)  # no spacing in the spec
     with pytest.raises(ConfigError, match="radius"):
         PstnetEncoder(spaced, radius="wide", **SMALL)
+
+
+@pytest.mark.parametrize("spec", [SPEC, SPEC3], ids=["2d", "3d"])
+def test_position_features_break_translation_invariance(spec):
+    batch = _batch(spec)
+    moved = _with_pos(batch, batch.context.pc_pos + 1.0)
+    real = batch.context.mask
+
+    def change(enc: PstnetEncoder) -> torch.Tensor:
+        """Per real context: the largest latent change under the shift."""
+        return (enc(moved).latents - enc(batch).latents)[real].abs().amax(dim=-1)
+
+    plain = _encoder(spec).eval()
+    placed = _encoder(spec, position_features=True).eval()
+    assert placed.layers[0].in_dim == 2 + spec.dim
+    # offsets only: the same latent wherever the object is, up to rounding
+    assert change(plain).max() < 1e-5
+    # absolute coordinates: every real context moves, far above the rounding
+    assert change(placed).min() > 20 * max(change(plain).max(), 1e-6)
+    out = placed(moved).latents
+    assert (out[~real] == 0).all()
+    out.square().sum().backward()
+    assert all(p.grad is not None for p in placed.layers[0].parameters())

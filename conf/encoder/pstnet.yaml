@@ -6,3 +6,4 @@ hparams:
   n_samples: 16
   frame_stride: ${sizes.frame_stride}
   points_per_frame: ${sizes.points_per_frame}
+  position_features: false  # true: absolute coordinates as extra first-layer inputs

@@ -41,6 +41,7 @@ ADDED_DEFAULTS: dict[str, object] = {
     "simulator.hparams.latent_init": "default",
     "encoder.hparams.points_per_frame": None,
     "encoder.hparams.centre_ratio": None,
+    "encoder.hparams.position_features": False,
 }
 # the raw size tables: their effect is the resolved ``sizes`` node, which is compared
 DERIVED_KEYS = ("scene.sizes", "preset.sizes")

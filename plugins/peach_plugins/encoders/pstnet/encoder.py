@@ -24,7 +24,12 @@ Choices beyond the table, all documented where they are made:
   padding, FPS started at index 0 (``fps_start="first"``) and index 0 for an anchor without
   any point within the radius in some frame of its window (``empty_neighbourhood="index0"``),
   which is what the PointNet++ kernels used by the official implementation do;
-* frame times (``ContextBatch.pc_time``) are not used: PSTNet sees the frame order only.
+* frame times (``ContextBatch.pc_time``) are not used: PSTNet sees the frame order only;
+* ``position_features=True`` (off by default, as in PSTNet) adds each point's absolute
+  coordinates to the first layer's input features (``n_point_types + D`` channels).  PSTNet
+  otherwise sees only offsets within a ball, so its latent cannot depend on where the object
+  is, nor on its overall extent beyond the largest ball; the option measures whether that
+  invariance is what keeps it from a scene's material.
 
 ``radius="auto"`` scales r to the clouds the encoder sees: ``radius_per_spacing`` times the
 median nearest-neighbour distance of the training clouds (``ModelSpec.point_spacing``, at the
@@ -45,6 +50,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import torch
 import torch.nn.functional as F
 from torch import Tensor, nn
 
@@ -84,6 +90,7 @@ class PstnetEncoder(ContextEncoder):
         empty_neighbourhood: str = "index0",
         fps_backend: str = "auto",
         radius_per_spacing: float = 2.0,
+        position_features: bool = False,
     ) -> None:
         super().__init__(spec)
         if self.latent_dim <= 0:
@@ -111,8 +118,9 @@ class PstnetEncoder(ContextEncoder):
         self.n_point_types = int(n_point_types)
         self.fps_start = fps_start
         self.fps_backend = fps_backend
+        self.position_features = bool(position_features)
 
-        layers, in_dim = [], self.n_point_types
+        layers, in_dim = [], self.n_point_types + (spec.dim if self.position_features else 0)
         for (mult, kt, ss, ts, pad), mid, out in zip(LAYOUT, mid_widths, out_widths, strict=True):
             layers.append(
                 PSTConv(
@@ -181,6 +189,8 @@ class PstnetEncoder(ContextEncoder):
             raise DataError(f"{pos.shape[1]} frames are too few for the PSTNet layers")
         onehot = F.one_hot(types.clamp(0, self.n_point_types - 1), self.n_point_types)
         xyz, feat = pos, onehot.to(pos.dtype)
+        if self.position_features:
+            feat = torch.cat([feat, pos], dim=-1)
         for layer in self.layers:
             xyz, feat = layer(xyz, feat)
         return self.head(feat.amax(dim=(1, 2)))  # max over frames and points
