@@ -23,13 +23,7 @@ import argparse
 
 import numpy as np
 import torch
-
-from peach.data.dataset import TaskStore
-from peach.data.format import split_path
-from peach.data.generate import build_scene
-from peach.data.normalize import compute_stats
-from peach_plugins.encoders.peach_encoder.patches import batched_gather
-from peach_plugins.encoders.pstnet.pst_conv import fps
+from encoder_clouds import add_cloud_args, encoder_cloud, open_train_split
 
 OBJECT_POINT = 0  # pc_type of the deforming object
 OBJECT_NODES = (0, 1)  # node_type: free and clamped nodes of the deforming object
@@ -54,16 +48,10 @@ def _explained_std(x: np.ndarray, y: np.ndarray) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data-dir", required=True)
-    ap.add_argument("--scene", required=True)
-    ap.add_argument("--preset", default="small")
-    ap.add_argument("--frame-stride", type=int, default=4)
-    ap.add_argument("--points-per-frame", type=int, default=64)
+    add_cloud_args(ap)
     ap.add_argument("--per-task", type=int, default=2, help="trajectories of each task")
     a = ap.parse_args()
-    scene = build_scene(a.scene)
-    store = TaskStore(split_path(a.data_dir, a.scene, a.preset, "train"), cache=False)
-    stats = compute_stats(store, scene.log_params)
+    scene, store, stats = open_train_split(a)
     names = list(scene.param_names)
     params, mesh_change, cloud_change, motion, spacing = [], [], [], [], []
     for task in range(store.n_tasks):
@@ -74,9 +62,7 @@ def main() -> None:
             step = np.linalg.norm(np.diff(mesh, axis=0), axis=-1)  # [K'-1, N_obj]
             motion.append(np.sqrt(np.mean(step**2)))
             mesh_change.append(_relative_change(_extent(mesh)))
-            pc = torch.from_numpy(stats.pos(rec["pc_pos"])[:: a.frame_stride]).double()
-            idx = fps(pc, a.points_per_frame)  # [K', P']
-            pc = batched_gather(pc, idx)  # [K', P', D]
+            pc, idx = encoder_cloud(rec["pc_pos"], stats, a.frame_stride, a.points_per_frame)
             types = np.take_along_axis(rec["pc_type"][:: a.frame_stride], idx.numpy(), axis=1)
             obj = [f[t == OBJECT_POINT] for f, t in zip(pc.numpy(), types, strict=True)]
             cloud_change.append(_relative_change(np.stack([_extent(o[None])[0] for o in obj])))

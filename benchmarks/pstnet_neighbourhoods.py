@@ -21,11 +21,8 @@ import argparse
 
 import numpy as np
 import torch
+from encoder_clouds import add_cloud_args, open_train_split
 
-from peach.data.dataset import TaskStore
-from peach.data.format import split_path
-from peach.data.generate import build_scene
-from peach.data.normalize import compute_stats
 from peach.interfaces import ModelSpec
 from peach_plugins.encoders.peach_encoder.patches import batched_gather
 from peach_plugins.encoders.pstnet import PstnetEncoder
@@ -39,18 +36,12 @@ def _counts(anchors: torch.Tensor, points: torch.Tensor, radius: float) -> torch
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data-dir", required=True)
-    ap.add_argument("--scene", required=True)
-    ap.add_argument("--preset", default="small")
-    ap.add_argument("--frame-stride", type=int, default=4)
-    ap.add_argument("--points-per-frame", type=int, default=64)
+    add_cloud_args(ap)
     ap.add_argument("--radius", nargs="+", default=["0.1", "auto"])
     ap.add_argument("--radius-per-spacing", type=float, default=2.0)
     ap.add_argument("--trajectories", type=int, default=32)
     a = ap.parse_args()
-    scene = build_scene(a.scene)
-    store = TaskStore(split_path(a.data_dir, a.scene, a.preset, "train"), cache=False)
-    stats = compute_stats(store, scene.log_params)
+    _, store, stats = open_train_split(a)
     clouds = []
     for i in range(a.trajectories):
         rec = store.traj(i % store.n_tasks, (i // store.n_tasks) % store.n_traj(0))
