@@ -53,7 +53,7 @@ def main() -> None:
     a = ap.parse_args()
     scene, store, stats = open_train_split(a)
     names = list(scene.param_names)
-    params, mesh_change, cloud_change, motion, spacing = [], [], [], [], []
+    params, mesh_change, cloud_change, motion, spacing, extent0 = [], [], [], [], [], []
     for task in range(store.n_tasks):
         for j in range(min(a.per_task, store.n_traj(task))):
             rec = store.traj(task, j)
@@ -61,7 +61,9 @@ def main() -> None:
             mesh = stats.pos(rec["mesh_pos"])[frames][:, np.isin(rec["node_type"], OBJECT_NODES)]
             step = np.linalg.norm(np.diff(mesh, axis=0), axis=-1)  # [K'-1, N_obj]
             motion.append(np.sqrt(np.mean(step**2)))
-            mesh_change.append(_relative_change(_extent(mesh)))
+            ext = _extent(mesh)  # [K', D]
+            extent0.append(ext[0])
+            mesh_change.append(_relative_change(ext))
             pc, idx = encoder_cloud(rec["pc_pos"], stats, a.frame_stride, a.points_per_frame)
             types = np.take_along_axis(rec["pc_type"][:: a.frame_stride], idx.numpy(), axis=1)
             obj = [f[t == OBJECT_POINT] for f, t in zip(pc.numpy(), types, strict=True)]
@@ -89,10 +91,7 @@ def main() -> None:
                 f"  axis {axis} extent change ({label}): median |{np.median(np.abs(c)):.1%}|, "
                 f"correlation with {corr}"
             )
-    rec = store.traj(0, 0)
-    mean_extent = _extent(
-        stats.pos(rec["mesh_pos"])[:1][:, np.isin(rec["node_type"], OBJECT_NODES)]
-    )[0]
+    mean_extent = np.mean(extent0, axis=0)  # the object's extent at its first observed frame
     for i, nm in enumerate(names):
         parts = []
         for axis in range(dim):

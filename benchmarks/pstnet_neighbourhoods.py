@@ -19,9 +19,8 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
 import torch
-from encoder_clouds import add_cloud_args, open_train_split
+from encoder_clouds import add_cloud_args, encoder_cloud, open_train_split
 
 from peach.interfaces import ModelSpec
 from peach_plugins.encoders.peach_encoder.patches import batched_gather
@@ -45,12 +44,10 @@ def main() -> None:
     clouds = []
     for i in range(a.trajectories):
         rec = store.traj(i % store.n_tasks, (i // store.n_tasks) % store.n_traj(0))
-        clouds.append(stats.pos(rec["pc_pos"])[:: a.frame_stride])
-    x = torch.from_numpy(np.stack(clouds)).double()  # [G, K', P, D]
-    g, k, p, d = x.shape
-    flat = x.reshape(g * k, p, d)
-    x = batched_gather(flat, fps(flat, a.points_per_frame))
-    x = x.reshape(g, k, a.points_per_frame, d)
+        clouds.append(encoder_cloud(rec["pc_pos"], stats, a.frame_stride, a.points_per_frame)[0])
+    x = torch.stack(clouds)  # [G, K', P', D]
+    g, k, _, d = x.shape
+    p = rec["pc_pos"].shape[1]  # stored points per frame
     spec = ModelSpec(
         dim=d,
         n_params=1,
