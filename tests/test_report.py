@@ -183,6 +183,35 @@ def test_paper_comparison_sets_our_ratios_beside_the_papers(tmp_path):
     assert rep.sections["paper_comparison"].files[1].read_bytes()[:4] == b"\x89PNG"
 
 
+def test_ood_runs_are_compared_with_the_papers_ood_split(tmp_path):
+    base = {"peach": 1e-3, "oracle": 0.5e-3, "no_context": 1e-2}
+    for method, mse in base.items():
+        d = tmp_path / "runs" / f"{method}_seed0"
+        _write_run(d, "deforming_block", method, "none", 0, mse, SPEED[method])
+        m = json.loads((d / "metrics.json").read_text())
+        m["test_split"] = "test_ood"
+        (d / "metrics.json").write_text(json.dumps(m))
+    build_report([tmp_path / "runs"], tmp_path / "out")
+    md = (tmp_path / "out" / "paper_comparison.md").read_text()
+    assert "(test_ood)" in md
+    # the paper's OOD table: PEACH 5.9e-6, Oracle 4.2e-6, No Context 1.36e-4
+    assert _cell(md, "PEACH / No Context", "paper") == "1/23"
+    assert _cell(md, "PEACH / Oracle", "paper") == "1.4"
+
+
+def test_aux_ablation_sets_the_papers_ablation_beside_ours(tmp_path):
+    for (method, aux), mse in BASE.items():
+        d = tmp_path / "runs" / f"{method}_{aux}"
+        _write_run(d, "sheet_deformation", method, aux, 0, mse, SPEED[method])
+    build_report([tmp_path / "runs"], tmp_path / "out")
+    abl = (tmp_path / "out" / "ablations.md").read_text()
+    # paper, Sheet: both 1.45e-7 is the best; none 2.91e-5 is 200x it; ours none is 4x both
+    assert _cell(abl, "none", "× best") == "4.00"
+    assert _cell(abl, "none", "paper × best") == "200.69"
+    assert _cell(abl, "both", "paper × best") == "1.00"
+    assert _cell(abl, "*Oracle* (reference)", "paper × best") == "—"
+
+
 def test_paper_comparison_needs_a_scene_of_the_paper(report):
     index = (report.out / "index.md").read_text()
     assert "Ours vs. paper: not written — no scene of the paper" in index

@@ -54,6 +54,19 @@ PAPER_MSE: dict[str, dict[str, float]] = {
         "no_context": 2.92e-4,
         "no_context_mgn": 8.51e-4,
     },
+    # The out-of-distribution Deforming Block (Poisson's ratio from the tails); the report
+    # names a scene tested on another split "<scene> (<split>)".
+    "deforming_block (test_ood)": {
+        "peach": 5.9e-6,
+        "oracle": 4.2e-6,
+        "no_context": 1.36e-4,
+    },
+}
+
+# The paper's aux-loss ablation of PEACH (full-rollout MSE, C = 8).
+PAPER_AUX_MSE: dict[str, dict[str, float]] = {
+    "deforming_block": {"both": 1.47e-6, "param": 1.57e-6, "sdf": 1.46e-6, "none": 2.13e-6},
+    "sheet_deformation": {"both": 1.45e-7, "param": 1.91e-7, "sdf": 2.29e-7, "none": 2.91e-5},
 }
 
 # (numerator, denominator): the comparisons the paper's claims rest on.
@@ -125,3 +138,14 @@ def fmt_fold(x: float | None) -> str:
         v = 1 / x
         return f"1/{v:.3g}" if v < 10 else f"1/{v:.0f}"
     return f"{x:.3g}" if x < 10 else f"{x:.0f}"
+
+
+def paper_aux_relative(scene: str, settings: list[str]) -> dict[str, float]:
+    """The paper's ablation MSE of each aux setting in ``settings`` divided by the best of
+    them (the same normalisation as our "x best" column); empty where the paper has none."""
+    paper = PAPER_AUX_MSE.get(scene, {})
+    have = {a: paper[a] for a in settings if a in paper}
+    if not have:
+        return {}
+    best = min(have.values())
+    return {a: v / best for a, v in have.items()}

@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 from peach.report.groups import Group, Stat
-from peach.report.paper import Ratio, fmt_fold
+from peach.report.paper import Ratio, fmt_fold, paper_aux_relative
 from peach.report.style import (
     augment_label,
     fmt_level,
@@ -152,12 +152,18 @@ def ablations(panels: list[dict]) -> str:
             )
         out.append(f"## {scene_label(p['scene'])}: {title}\n")
         best = min((g.mse().mean for g in p["groups"] if math.isfinite(g.mse().mean)), default=None)
+        paper = (
+            paper_aux_relative(p["scene"], [g.key.aux for g in p["groups"]])
+            if p["vary"] == "aux"
+            else {}
+        )
         rows = []
         for g in p["groups"]:
             v = g.key.aux if p["vary"] == "aux" else f"augment {augment_label(g.key.augment)}"
             s = g.mse()
             rel = f"{s.mean / best:.2f}" if best and math.isfinite(s.mean) else "—"
-            rows.append([v, str(g.max_context), _seeds(g), _stat(s), rel])
+            row = [v, str(g.max_context), _seeds(g), _stat(s), rel]
+            rows.append(row + [f"{paper[v]:.2f}" if v in paper else "—"] if paper else row)
         for ref in p["refs"]:
             rows.append(
                 [
@@ -169,8 +175,15 @@ def ablations(panels: list[dict]) -> str:
                     if best and math.isfinite(ref.mse().mean)
                     else "—",
                 ]
+                + (["—"] if paper else [])
             )
-        out.append(md_table(["setting", "C", "seeds", "MSE", "× best"], rows))
+        header = ["setting", "C", "seeds", "MSE", "× best"] + (["paper × best"] if paper else [])
+        out.append(md_table(header, rows))
+        if paper:
+            out.append(
+                "\n*paper × best*: the paper's ablation MSE of the setting over the best of the "
+                "settings measured here.\n"
+            )
     return "\n".join(out)
 
 
