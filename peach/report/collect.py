@@ -167,6 +167,12 @@ class Collection:
     warnings: list[str] = field(default_factory=list)
 
 
+def split_scene(scene: str, split: str | None) -> str:
+    """The report's scene key: a run tested on another split than ``test`` is its own scene,
+    ``"<scene> (<split>)"``, so it is never averaged with in-distribution runs."""
+    return scene if split in (None, "test") else f"{scene} ({split})"
+
+
 def is_run_pair(path: Path) -> bool:
     """``<name>.json`` with its run's config as ``<name>.yaml`` beside it: how the benchmark
     keeps runs (``docs/results/benchmark/<scene>/<method>_seed<k>.json``)."""
@@ -467,7 +473,7 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
     rollout_ms = _number(speed.get("rollout_ms"))
 
     split = m.get("test_split")
-    scene_key = scene if split in (None, "test") else f"{scene} ({split})"
+    scene_key = split_scene(scene, split)
     aux = m.get("aux") or _get(cfg, "aux", "name") or "n/a"
     seed = m.get("seed", _get(cfg, "seed"))
     n_params = _number(_get(m, "n_params", "total"))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from peach.report.collect import split_scene
 from peach.report.groups import Group
 
 # The paper's main results table (Trampoline: the simulated data).
@@ -54,9 +55,8 @@ PAPER_MSE: dict[str, dict[str, float]] = {
         "no_context": 2.92e-4,
         "no_context_mgn": 8.51e-4,
     },
-    # The out-of-distribution Deforming Block (Poisson's ratio from the tails); the report
-    # names a scene tested on another split "<scene> (<split>)".
-    "deforming_block (test_ood)": {
+    # The out-of-distribution Deforming Block (Poisson's ratio from the tails)
+    split_scene("deforming_block", "test_ood"): {
         "peach": 5.9e-6,
         "oracle": 4.2e-6,
         "no_context": 1.36e-4,

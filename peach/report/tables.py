@@ -163,7 +163,9 @@ def ablations(panels: list[dict]) -> str:
             s = g.mse()
             rel = f"{s.mean / best:.2f}" if best and math.isfinite(s.mean) else "—"
             row = [v, str(g.max_context), _seeds(g), _stat(s), rel]
-            rows.append(row + [f"{paper[v]:.2f}" if v in paper else "—"] if paper else row)
+            if paper:
+                row.append(f"{paper[v]:.2f}" if v in paper else "—")
+            rows.append(row)
         for ref in p["refs"]:
             rows.append(
                 [
