@@ -28,10 +28,15 @@ preset:
     pstnet_radius: auto
     simulator_width: 48
     simulator_blocks: 8
+    simulator_kernel: 7
+    simulator_mlp_layers: 2
     batch_size: 2
     max_steps: 2000
     lr: 0.001
     ema_decay: null
+    aux_weight: 1.0
+    aux_start_step: 0
+    aux_ramp_steps: 0
     val_every: 200
     max_val_targets: 2
     max_test_targets: null
@@ -71,12 +76,18 @@ simulator:
     width: 48
     n_blocks: 8
     kernel_size: 7
+    mlp_layers: 2
+    decoder_layers: 2
     time_dim: 32
     output_scale: null
     normalize_inputs: true
     time_patch: 8
+    latent_init: default
 aux:
   name: both
+  weight: 1.0
+  start_step: 0
+  ramp_steps: 0
   losses:
     param:
       scale: 0.02
@@ -85,6 +96,7 @@ aux:
       scale: 0.5
       max_queries: 128
       hidden: 64
+      query_frames: encoder
 augment:
   enabled: true
   noise_std:
@@ -126,6 +138,8 @@ trainer:
   - 8
   accelerator: cpu
   devices: 1
+  num_nodes: 1
+  strategy: auto
   precision: 32
   num_workers: 0
   detect_nan: true
@@ -158,10 +172,15 @@ sizes:
   pstnet_radius: auto
   simulator_width: 48
   simulator_blocks: 8
+  simulator_kernel: 7
+  simulator_mlp_layers: 2
   batch_size: 2
   max_steps: 10000
   lr: 0.002
   ema_decay: 0.998
+  aux_weight: 1.0
+  aux_start_step: 0
+  aux_ramp_steps: 0
   val_every: 500
   max_val_targets: 2
   max_test_targets: null
