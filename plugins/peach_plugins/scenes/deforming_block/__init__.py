@@ -41,6 +41,12 @@ class DeformingBlock(Scene):
             tasks={"train": 96, "val": 12, "test": 12},
             trajectories_per_task=16,
         ),
+        # `small` with 3x its training tasks (val/test are the same tasks as `small`'s):
+        # the data-size lever of the sizing study (docs/results/benchmark.md, Deforming Block)
+        "small_more_tasks": ScenePreset(
+            tasks={"train": 288, "val": 12, "test": 12},
+            trajectories_per_task=16,
+        ),
         # the paper's counts
         "paper": ScenePreset(
             tasks={"train": 600, "val": 100, "test": 100},
