@@ -282,6 +282,56 @@ def data_copy(tiny_data, tmp_path):
     return d
 
 
+def _relaid(src, dst) -> None:
+    """``src`` rewritten with another HDF5 layout: contiguous, no checksums, no compression."""
+    with h5py.File(src, "r") as f, h5py.File(dst, "w") as g:
+
+        def copy(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                g.create_dataset(name, data=obj[()])
+            else:
+                g.require_group(name)
+            g[name].attrs.update(dict(obj.attrs))
+
+        f.visititems(copy)
+        g.attrs.update(dict(f.attrs))
+
+
+def test_data_digest_follows_the_content_not_the_file_layout(data_copy, tmp_path):
+    path = data_copy / "deforming_block" / "tiny" / "test.h5"
+    digest = verify_file(path)["sha256"]
+    _relaid(path, tmp_path / "relaid.h5")
+    assert (tmp_path / "relaid.h5").read_bytes() != path.read_bytes()
+    assert verify_file(tmp_path / "relaid.h5")["sha256"] == digest
+    with h5py.File(path, "a") as f:
+        f["task_00000/traj_00/mesh_pos"][0, 0, 0] += 1e-3
+    assert verify_file(path)["sha256"] != digest
+    with h5py.File(path, "a") as f:
+        f["task_00000"].attrs["params"] = f["task_00000"].attrs["params"] * 1.01
+    assert verify_file(tmp_path / "relaid.h5")["sha256"] == digest != verify_file(path)["sha256"]
+
+
+def test_metrics_record_the_data_and_a_resume_on_changed_data_is_refused(
+    data_copy, uninterrupted, tmp_path
+):
+    m = json.loads((uninterrupted / "metrics.json").read_text())
+    tiny = data_copy / "deforming_block" / "tiny"
+    assert m["data"] == {s: {"sha256": verify_file(tiny / f"{s}.h5")["sha256"]} for s in m["data"]}
+    assert set(m["data"]) == {"train", "val", "test"}
+    assert json.loads((uninterrupted / "data.json").read_text()) == {
+        s: d["sha256"] for s, d in m["data"].items()
+    }
+    run = tmp_path / "run"
+    shutil.copytree(uninterrupted, run)
+    (run / "metrics.json").unlink()  # a run killed while testing: resumes at its last step
+    with h5py.File(tiny / "train.h5", "a") as f:
+        f["task_00000/traj_00/mesh_pos"][1, 0, 0] += 1e-3
+    p = _train(data_copy, run, *RESUMABLE, "trainer.ema_decay=0.9", check=False)
+    assert p.returncode == 2, p.stderr
+    assert "the data changed since this run started (train: " in p.stderr
+    assert not (run / "metrics.json").exists()
+
+
 def test_flipped_bytes_in_a_dataset_are_found_and_named(data_copy):
     path = data_copy / "deforming_block" / "tiny" / "test.h5"
     assert verify_file(path)["checksummed"]

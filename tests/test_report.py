@@ -869,3 +869,26 @@ def test_a_step_count_from_the_command_line_or_the_scene_default_is_one_group(tm
             f.write(f"  max_steps: {sizes_steps}\ntrainer:\n  max_steps: {trainer_steps}\n")
     found = {g.key.variant: g.n for g in group_runs(collect([tmp_path]).runs)}
     assert found == {"trainer.max_steps=16000": 2, "trainer.max_steps=12000": 1}, found
+
+
+def test_runs_tested_on_different_data_builds_are_flagged(tmp_path):
+    """Two builds of one scene's test data make errors incomparable: the report says which
+    runs used which; runs of one build, or without a digest, raise nothing."""
+    root = tmp_path / "runs"
+    for name, seed in (("a", 0), ("b", 1), ("c", 2)):
+        _write_run(root / name, "scene_a", "peach", "both", seed, 1e-3, SPEED["peach"])
+    _write_run(root / "other", "scene_b", "peach", "both", 0, 1e-3, SPEED["peach"])
+    for name, digest in (("a", "1" * 64), ("b", "1" * 64), ("c", "2" * 64), ("other", "3" * 64)):
+        m = json.loads((root / name / "metrics.json").read_text())
+        m["data"] = {"test": {"sha256": digest}}
+        (root / name / "metrics.json").write_text(json.dumps(m))
+    (w,) = collect([root]).warnings
+    assert w.startswith("scene_a: runs were tested on 2 different builds of the test data")
+    assert f"222222222222: {root / 'c' / 'metrics.json'}" in w and "scene_b" not in w
+    assert (
+        "different builds" in (build_report([root], tmp_path / "out").out / "index.md").read_text()
+    )
+    m = json.loads((root / "c" / "metrics.json").read_text())
+    del m["data"]
+    (root / "c" / "metrics.json").write_text(json.dumps(m))
+    assert not collect([root]).warnings

@@ -8,7 +8,7 @@ their ratio.
 Standard (``make demo``): both runs train the small size's 10,000 steps side by side, one
 process and one thread each (two single-threaded processes use two cores best), validated
 and tested on a 0.998 weight average: ~40 minutes once the data exist, ~48 with generating
-them. Measured on a 2-core CPU, seed 0: PEACH 1.74e-4 at C = 8, No Context 1.068e-3, 6.15x
+them. Measured on a 2-core CPU, seed 0: PEACH 1.97e-4 at C = 8, No Context 1.058e-3, 5.38x
 (docs/results/deforming_block_demo.md).
 
 ``long=true`` (``make demo-long``): PEACH trains 20,000 steps and No Context its 10,000 (by

@@ -6,6 +6,7 @@ flipped byte inside a chunk fails the read instead of yielding a wrong coordinat
 
 from __future__ import annotations
 
+import hashlib
 from pathlib import Path
 
 import h5py
@@ -21,14 +22,18 @@ def verify_file(
     dim: int | None = None,
     preset: str | None = None,
 ) -> dict:
-    """Check ``path`` completely; returns ``{"tasks", "trajectories", "checksummed"}``.
+    """Check ``path`` completely; returns ``{"tasks", "trajectories", "checksummed", "sha256"}``.
 
     ``checksummed`` is False for files written before datasets carried checksums: their
-    structure and values are checked, but a flipped byte could go unnoticed.
+    structure and values are checked, but a flipped byte could go unnoticed. ``sha256`` is a
+    digest of the content (task parameters and every dataset's name, dtype, shape and values,
+    in sorted order), not of the file's bytes, which HDF5 lays out differently from run to
+    run: two files with equal digests hold the same data.
     """
     path = Path(path)
     attrs = check_file(path, scene=scene, dim=dim, preset=preset)
     n_traj, checksummed = 0, True
+    digest = hashlib.sha256()
     with h5py.File(path, "r") as f:
         tasks = sorted(k for k in f if k.startswith("task_"))
         if not tasks:
@@ -40,9 +45,10 @@ def verify_file(
                     f"{path}: {t} attribute 'params' must be {len(attrs['param_names'])} finite "
                     f"numbers, got {params.tolist()}"
                 )
+            digest.update(f"{t}:params".encode() + params.tobytes())
             for j in sorted(k for k in f[t] if k.startswith("traj_")):
                 g, rec = f[t][j], {}
-                for name in g:
+                for name in sorted(g):
                     ds = g[name]
                     checksummed &= bool(ds.fletcher32)
                     try:
@@ -55,6 +61,14 @@ def verify_file(
                     a = rec[name]
                     if a.dtype.kind == "f" and not np.isfinite(a).all():
                         raise DataError(f"{path}: {t}/{j}/{name} holds non-finite values")
+                    a = np.ascontiguousarray(a)
+                    digest.update(f"{t}/{j}/{name}:{a.dtype.str}:{a.shape}".encode())
+                    digest.update(a.tobytes())
                 check_trajectory(rec, int(attrs["dim"]), f"{path}: {t}/{j}")
                 n_traj += 1
-    return {"tasks": len(tasks), "trajectories": n_traj, "checksummed": checksummed}
+    return {
+        "tasks": len(tasks),
+        "trajectories": n_traj,
+        "checksummed": checksummed,
+        "sha256": digest.hexdigest(),
+    }

@@ -131,6 +131,7 @@ class Run:
     latents_path: Path | None = None
     steps: int | None = None  # optimiser steps trained
     qualitative_path: Path | None = None
+    test_data: str | None = None  # content digest of the split it was tested on
     variant: str = ""  # set by ``collect``, see ``assign_variants``
     # the flattened config (``a.b.c`` keys) without bookkeeping keys; None without a config
     settings: dict[str, object] | None = field(default=None, compare=False, repr=False)
@@ -220,6 +221,28 @@ def collect(paths) -> Collection:
         result = load_run(f, out.warnings)
         (out.runs if isinstance(result, Run) else out.skipped).append(result)
     out.runs = assign_variants(out.runs)
+    out.warnings.extend(mixed_test_data(out.runs))
+    return out
+
+
+def mixed_test_data(runs: list[Run]) -> list[str]:
+    """One warning per scene whose runs were tested on different builds of its test data
+    (their errors are not comparable); runs without a recorded digest are not judged."""
+    by_scene: dict[str, dict[str, list[Run]]] = {}
+    for r in runs:
+        if r.test_data:
+            by_scene.setdefault(r.scene, {}).setdefault(r.test_data, []).append(r)
+    out = []
+    for scene, builds in sorted(by_scene.items()):
+        if len(builds) > 1:
+            parts = "; ".join(
+                f"{d[:12]}: " + ", ".join(sorted(str(r.metrics_path) for r in rs))
+                for d, rs in sorted(builds.items(), key=lambda kv: -len(kv[1]))
+            )
+            out.append(
+                f"{scene}: runs were tested on {len(builds)} different builds of the test data, "
+                f"whose errors are not comparable ({parts})"
+            )
     return out
 
 
@@ -480,6 +503,7 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
     parts = [_get(m, "n_params", k) for k in ("encoder", "simulator", "aux")]
     parts = tuple(parts) if all(isinstance(x, int) for x in parts) else None
     steps = _get(m, "train", "steps")
+    digest = _get(m, "data", split or "test", "sha256")
     return Run(
         metrics_path=Path(path),
         scene=scene_key,
@@ -504,4 +528,5 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
         latents_path=latents_path_for(Path(path)),
         steps=steps if isinstance(steps, int) and not isinstance(steps, bool) else None,
         qualitative_path=qualitative_path_for(Path(path)),
+        test_data=digest if isinstance(digest, str) else None,
     )

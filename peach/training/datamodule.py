@@ -56,19 +56,22 @@ def ensure_data(cfg: DictConfig) -> dict[str, Path]:
     return paths
 
 
-def verify_splits(paths: dict[str, Path], scene: str, dim: int, preset: str) -> None:
+def verify_splits(paths: dict[str, Path], scene: str, dim: int, preset: str) -> dict[str, str]:
     """Read and check every split before training, so a corrupt test file is found now, not
-    after hours of training (``peach.data.verify``)."""
+    after hours of training (``peach.data.verify``); returns each split's content digest."""
     from peach.data.verify import verify_file
 
-    for path in paths.values():
+    digests = {}
+    for split, path in paths.items():
         info = verify_file(path, scene=scene, dim=dim, preset=preset)
+        digests[split] = info["sha256"]
         if not info["checksummed"]:
             log.warning(
                 "%s has no checksums (written by an older peach-data): corruption "
                 "inside it cannot be detected; regenerate it to add them",
                 path,
             )
+    return digests
 
 
 def _log_params(scene: str) -> tuple[str, ...]:
@@ -105,7 +108,9 @@ class EpisodeDataModule(L.LightningDataModule):
         self.cfg = cfg
         paths = ensure_data(cfg)
         scene, dim, preset = str(cfg.scene.name), int(cfg.scene.dim), str(cfg.preset.data)
-        verify_splits(paths, scene, dim, preset)
+        # the content digest of every split: metrics.json records it, and a resumed run
+        # refuses data that changed under it
+        self.data_digests = verify_splits(paths, scene, dim, preset)
         self.stores = {
             s: TaskStore(p, scene=scene, dim=dim, preset=preset) for s, p in paths.items()
         }

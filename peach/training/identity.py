@@ -10,12 +10,14 @@ or a killed one resumed (``config_differences``).
 from __future__ import annotations
 
 import hashlib
+import json
 import re
 from pathlib import Path
 
 import yaml
 
 from peach.errors import ConfigError
+from peach.io import atomic_write_text
 
 # settings that change where or how fast a run works, never what it computes
 RESULT_NEUTRAL_KEYS = (
@@ -121,3 +123,32 @@ def check_same_config(run_dir: Path, now: dict) -> None:
             f"{run_dir} holds a run of another configuration ({'; '.join(diff)}); choose "
             "another directory (experiment_name=, hydra.run.dir=) or delete it to retrain"
         )
+
+
+DATA_FILE = "data.json"  # beside config.yaml: the content digest of every split it trained on
+
+
+def check_same_data(run_dir: Path, digests: dict[str, str], resuming: bool) -> None:
+    """Keep ``digests`` (split -> content digest) in ``run_dir``; a resumed run whose data
+    changed since it started is refused, since its checkpoint learnt from other data than it
+    would continue and be tested on (data regenerated on another machine or by another
+    version, or edited)."""
+    path = run_dir / DATA_FILE
+    if resuming and path.is_file():
+        try:
+            saved = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+            saved = None
+        if isinstance(saved, dict):
+            changed = [
+                f"{s}: {str(saved.get(s))[:12]} -> {str(digests.get(s))[:12]}"
+                for s in sorted(set(saved) | set(digests))
+                if saved.get(s) != digests.get(s)
+            ]
+            if changed:
+                raise ConfigError(
+                    f"{run_dir}: the data changed since this run started "
+                    f"({'; '.join(changed)}; {path} holds the digests it started with); "
+                    "restore that data, or pass resume=false to train the run afresh"
+                )
+    atomic_write_text(path, json.dumps(digests, indent=2) + "\n")

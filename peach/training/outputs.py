@@ -69,10 +69,12 @@ def run_metrics(
     evaluation: dict,
     splits: list[str],
     best_checkpoint: str | None,
+    data_digests: dict[str, str] | None = None,
 ) -> dict:
     """The ``metrics.json`` document; ``identity`` holds scene, method, components, seed,
     preset and run name. ``"test"`` is the contract's key: an OOD-only dataset reports its
-    ``test_ood`` split there."""
+    ``test_ood`` split there. ``"data"`` holds each split's content digest, so that runs
+    tested on different builds of a dataset can be told apart."""
     results = evaluation["results"]
     return {
         **identity,
@@ -84,6 +86,7 @@ def run_metrics(
         "speed": evaluation["speed"],
         "stability": evaluation["stability"],
         "best_checkpoint": best_checkpoint,
+        "data": {s: {"sha256": d} for s, d in (data_digests or {}).items()},
     }
 
 

@@ -165,6 +165,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
 
     from peach.heap import reuse_freed_memory
     from peach.training.checkpoint import PeriodicCheckpoint, load_checkpoint
+    from peach.training.identity import check_same_data
 
     run_dir = Path(run_dir)
     plan = plan or plan_run(cfg, run_dir)
@@ -184,6 +185,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
         atomic_write_text(run_dir / "config.yaml", OmegaConf.to_yaml(cfg, resolve=True))
 
     data = EpisodeDataModule(cfg)
+    if lead:
+        check_same_data(run_dir, data.data_digests, resuming=plan.action == "resume")
     model = _build_model(cfg, data.spec, data.stats)
     data.build_datasets("sdf" in model.aux, model.encoder.consumes == "mesh")
     identity = run_identity(cfg, run_dir.name)
@@ -224,7 +227,9 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
         }
         evaluation = evaluate_run(cfg, model, data)
         best_rel = str(Path(best).relative_to(run_dir)) if best else None
-        metrics = run_metrics(identity, model, train, evaluation, data.eval_splits, best_rel)
+        metrics = run_metrics(
+            identity, model, train, evaluation, data.eval_splits, best_rel, data.data_digests
+        )
         write_outputs(run_dir, metrics, model, data)
         log_test_metrics(loggers, metrics, data.n_ctx_max, trainer.global_step)
     finally:

@@ -128,7 +128,7 @@ experiment_name: demo
 ckpt_path: null
 resume: true
 num_threads: 1
-jobs: 2
+jobs: 1
 skip_existing: true
 model_size_name: default
 sizes:

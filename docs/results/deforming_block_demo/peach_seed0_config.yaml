@@ -145,11 +145,11 @@ logger:
 seed: 0
 data_dir: data
 data_jobs: 2
-experiment_name: demo
+experiment_name: ablation_augment
 ckpt_path: null
 resume: true
 num_threads: 1
-jobs: 2
+jobs: 1
 skip_existing: true
 model_size_name: default
 sizes:
