@@ -9,6 +9,7 @@ import subprocess
 import time
 
 import h5py
+import numpy as np
 import pytest
 import torch
 from conftest import BIN, run_cli
@@ -303,6 +304,11 @@ def test_data_digest_follows_the_content_not_the_file_layout(data_copy, tmp_path
     _relaid(path, tmp_path / "relaid.h5")
     assert (tmp_path / "relaid.h5").read_bytes() != path.read_bytes()
     assert verify_file(tmp_path / "relaid.h5")["sha256"] == digest
+    with h5py.File(path, "a") as f:  # the generating environment is recorded, not digested
+        recorded = json.loads(f.attrs["environment"])
+        assert recorded["packages"]["numpy"] == np.__version__
+        f.attrs["environment"] = json.dumps({**recorded, "cpu": "another CPU"})
+    assert verify_file(path)["sha256"] == digest
     with h5py.File(path, "a") as f:
         f["task_00000/traj_00/mesh_pos"][0, 0, 0] += 1e-3
     assert verify_file(path)["sha256"] != digest
@@ -318,6 +324,9 @@ def test_metrics_record_the_data_and_a_resume_on_changed_data_is_refused(
     tiny = data_copy / "deforming_block" / "tiny"
     assert m["data"] == {s: {"sha256": verify_file(tiny / f"{s}.h5")["sha256"]} for s in m["data"]}
     assert set(m["data"]) == {"train", "val", "test"}
+    assert m["environment"]["run"]["packages"]["torch"] == torch.__version__
+    with h5py.File(tiny / "test.h5", "r") as f:
+        assert m["environment"]["data"]["test"] == json.loads(f.attrs["environment"])
     assert json.loads((uninterrupted / "data.json").read_text()) == {
         s: d["sha256"] for s, d in m["data"].items()
     }

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
 import h5py
 import numpy as np
 
+from peach.environment import environment
 from peach.errors import DataError
 
 FORMAT_VERSION = 1
@@ -67,6 +69,8 @@ def root_attrs(
         "preset": preset,
         "n_tasks": n_tasks,
         "trajectories_per_task": trajectories_per_task,
+        # outside the content digest: it explains two builds whose digests differ
+        "environment": json.dumps(environment(), sort_keys=True),
     }
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 from omegaconf import DictConfig
 
+from peach.environment import environment
 from peach.io import atomic_write, atomic_write_text
 from peach.training.datamodule import EpisodeDataModule
 from peach.training.evaluate import (
@@ -70,11 +71,14 @@ def run_metrics(
     splits: list[str],
     best_checkpoint: str | None,
     data_digests: dict[str, str] | None = None,
+    data_environments: dict[str, str | None] | None = None,
 ) -> dict:
     """The ``metrics.json`` document; ``identity`` holds scene, method, components, seed,
     preset and run name. ``"test"`` is the contract's key: an OOD-only dataset reports its
     ``test_ood`` split there. ``"data"`` holds each split's content digest, so that runs
-    tested on different builds of a dataset can be told apart."""
+    tested on different builds of a dataset can be told apart; ``"environment"`` what this
+    process ran with and (``data_environments``: each split's ``environment`` attribute, a
+    JSON string or None for older files) what each split was generated with."""
     results = evaluation["results"]
     return {
         **identity,
@@ -87,6 +91,10 @@ def run_metrics(
         "stability": evaluation["stability"],
         "best_checkpoint": best_checkpoint,
         "data": {s: {"sha256": d} for s, d in (data_digests or {}).items()},
+        "environment": {
+            "run": environment(),
+            "data": {s: json.loads(e) if e else None for s, e in (data_environments or {}).items()},
+        },
     }
 
 
