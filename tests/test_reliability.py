@@ -300,7 +300,8 @@ def _relaid(src, dst) -> None:
 
 def test_data_digest_follows_the_content_not_the_file_layout(data_copy, tmp_path):
     path = data_copy / "deforming_block" / "tiny" / "test.h5"
-    digest = verify_file(path)["sha256"]
+    digest, fields = (verify_file(path)[k] for k in ("sha256", "field_sha256"))
+    assert {"params", "mesh_pos", "pc_pos", "sdf_value"} <= set(fields)
     _relaid(path, tmp_path / "relaid.h5")
     assert (tmp_path / "relaid.h5").read_bytes() != path.read_bytes()
     assert verify_file(tmp_path / "relaid.h5")["sha256"] == digest
@@ -311,7 +312,9 @@ def test_data_digest_follows_the_content_not_the_file_layout(data_copy, tmp_path
     assert verify_file(path)["sha256"] == digest
     with h5py.File(path, "a") as f:
         f["task_00000/traj_00/mesh_pos"][0, 0, 0] += 1e-3
-    assert verify_file(path)["sha256"] != digest
+    changed = verify_file(path)
+    assert changed["sha256"] != digest
+    assert {k for k, v in changed["field_sha256"].items() if fields[k] != v} == {"mesh_pos"}
     with h5py.File(path, "a") as f:
         f["task_00000"].attrs["params"] = f["task_00000"].attrs["params"] * 1.01
     assert verify_file(tmp_path / "relaid.h5")["sha256"] == digest != verify_file(path)["sha256"]
@@ -322,7 +325,10 @@ def test_metrics_record_the_data_and_a_resume_on_changed_data_is_refused(
 ):
     m = json.loads((uninterrupted / "metrics.json").read_text())
     tiny = data_copy / "deforming_block" / "tiny"
-    assert m["data"] == {s: {"sha256": verify_file(tiny / f"{s}.h5")["sha256"]} for s in m["data"]}
+    verified = {s: verify_file(tiny / f"{s}.h5") for s in m["data"]}
+    assert m["data"] == {
+        s: {"sha256": v["sha256"], "fields": v["field_sha256"]} for s, v in verified.items()
+    }
     assert set(m["data"]) == {"train", "val", "test"}
     assert m["environment"]["run"]["packages"]["torch"] == torch.__version__
     with h5py.File(tiny / "test.h5", "r") as f:

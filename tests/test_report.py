@@ -888,6 +888,14 @@ def test_runs_tested_on_different_data_builds_are_flagged(tmp_path):
     assert (
         "different builds" in (build_report([root], tmp_path / "out").out / "index.md").read_text()
     )
+    assert "the builds differ in" not in w  # no per-field digests recorded
+    fields = {"a": {"mesh_pos": "m", "sdf_value": "s1"}, "c": {"mesh_pos": "m", "sdf_value": "s2"}}
+    for name, per_field in fields.items():
+        m = json.loads((root / name / "metrics.json").read_text())
+        m["data"]["test"]["fields"] = per_field
+        (root / name / "metrics.json").write_text(json.dumps(m))
+    (w,) = collect([root]).warnings
+    assert w.endswith("; the builds differ in: sdf_value")
     m = json.loads((root / "c" / "metrics.json").read_text())
     del m["data"]
     (root / "c" / "metrics.json").write_text(json.dumps(m))

@@ -22,18 +22,28 @@ def verify_file(
     dim: int | None = None,
     preset: str | None = None,
 ) -> dict:
-    """Check ``path`` completely; returns ``{"tasks", "trajectories", "checksummed", "sha256"}``.
+    """Check ``path`` completely; returns ``{"tasks", "trajectories", "checksummed", "sha256",
+    "field_sha256"}``.
 
     ``checksummed`` is False for files written before datasets carried checksums: their
     structure and values are checked, but a flipped byte could go unnoticed. ``sha256`` is a
     digest of the content (task parameters and every dataset's name, dtype, shape and values,
     in sorted order), not of the file's bytes, which HDF5 lays out differently from run to
-    run: two files with equal digests hold the same data.
+    run: two files with equal digests hold the same data. ``field_sha256`` digests each field
+    (``params``, ``mesh_pos``, ``sdf_value``, ...) over the whole file, so that two builds
+    whose ``sha256`` differ show which fields do (the solves, the ray casts or the SDF).
     """
     path = Path(path)
     attrs = check_file(path, scene=scene, dim=dim, preset=preset)
     n_traj, checksummed = 0, True
     digest = hashlib.sha256()
+    fields: dict = {}  # one sha256 per field name: where two builds differ
+
+    def add(field: str, head: str, data: bytes) -> None:
+        digest.update(head.encode() + data)
+        part = fields.setdefault(field, hashlib.sha256())
+        part.update(head.encode() + data)
+
     with h5py.File(path, "r") as f:
         tasks = sorted(k for k in f if k.startswith("task_"))
         if not tasks:
@@ -45,7 +55,7 @@ def verify_file(
                     f"{path}: {t} attribute 'params' must be {len(attrs['param_names'])} finite "
                     f"numbers, got {params.tolist()}"
                 )
-            digest.update(f"{t}:params".encode() + params.tobytes())
+            add("params", f"{t}:params", params.tobytes())
             for j in sorted(k for k in f[t] if k.startswith("traj_")):
                 g, rec = f[t][j], {}
                 for name in sorted(g):
@@ -62,8 +72,7 @@ def verify_file(
                     if a.dtype.kind == "f" and not np.isfinite(a).all():
                         raise DataError(f"{path}: {t}/{j}/{name} holds non-finite values")
                     a = np.ascontiguousarray(a)
-                    digest.update(f"{t}/{j}/{name}:{a.dtype.str}:{a.shape}".encode())
-                    digest.update(a.tobytes())
+                    add(name, f"{t}/{j}/{name}:{a.dtype.str}:{a.shape}", a.tobytes())
                 check_trajectory(rec, int(attrs["dim"]), f"{path}: {t}/{j}")
                 n_traj += 1
     return {
@@ -71,4 +80,5 @@ def verify_file(
         "trajectories": n_traj,
         "checksummed": checksummed,
         "sha256": digest.hexdigest(),
+        "field_sha256": {k: h.hexdigest() for k, h in sorted(fields.items())},
     }

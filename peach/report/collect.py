@@ -132,6 +132,7 @@ class Run:
     steps: int | None = None  # optimiser steps trained
     qualitative_path: Path | None = None
     test_data: str | None = None  # content digest of the split it was tested on
+    test_data_fields: dict[str, str] | None = field(default=None, compare=False, repr=False)
     variant: str = ""  # set by ``collect``, see ``assign_variants``
     # the flattened config (``a.b.c`` keys) without bookkeeping keys; None without a config
     settings: dict[str, object] | None = field(default=None, compare=False, repr=False)
@@ -241,9 +242,23 @@ def mixed_test_data(runs: list[Run]) -> list[str]:
             )
             out.append(
                 f"{scene}: runs were tested on {len(builds)} different builds of the test data, "
-                f"whose errors are not comparable ({parts})"
+                f"whose errors are not comparable ({parts}){_differing_fields(builds)}"
             )
     return out
+
+
+def _differing_fields(builds: dict[str, list[Run]]) -> str:
+    """``"; the builds differ in: a, b"`` from the per-field digests, where every build has a
+    run that recorded them; else ``""``."""
+    per_build = []
+    for rs in builds.values():
+        recorded = next((r.test_data_fields for r in rs if r.test_data_fields), None)
+        if recorded is None:
+            return ""
+        per_build.append(recorded)
+    names = sorted(set().union(*per_build))
+    differ = [n for n in names if len({b.get(n) for b in per_build}) > 1]
+    return f"; the builds differ in: {', '.join(differ)}" if differ else ""
 
 
 flatten_config = flatten
@@ -504,6 +519,7 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
     parts = tuple(parts) if all(isinstance(x, int) for x in parts) else None
     steps = _get(m, "train", "steps")
     digest = _get(m, "data", split or "test", "sha256")
+    fields = _get(m, "data", split or "test", "fields")
     return Run(
         metrics_path=Path(path),
         scene=scene_key,
@@ -529,4 +545,5 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
         steps=steps if isinstance(steps, int) and not isinstance(steps, bool) else None,
         qualitative_path=qualitative_path_for(Path(path)),
         test_data=digest if isinstance(digest, str) else None,
+        test_data_fields=fields if isinstance(fields, dict) else None,
     )

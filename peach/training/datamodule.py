@@ -56,22 +56,23 @@ def ensure_data(cfg: DictConfig) -> dict[str, Path]:
     return paths
 
 
-def verify_splits(paths: dict[str, Path], scene: str, dim: int, preset: str) -> dict[str, str]:
+def verify_splits(paths: dict[str, Path], scene: str, dim: int, preset: str) -> dict[str, dict]:
     """Read and check every split before training, so a corrupt test file is found now, not
-    after hours of training (``peach.data.verify``); returns each split's content digest."""
+    after hours of training; returns each split's :func:`peach.data.verify.verify_file`
+    record (its content digest ``sha256`` and per-field ``field_sha256``)."""
     from peach.data.verify import verify_file
 
-    digests = {}
+    records = {}
     for split, path in paths.items():
         info = verify_file(path, scene=scene, dim=dim, preset=preset)
-        digests[split] = info["sha256"]
+        records[split] = info
         if not info["checksummed"]:
             log.warning(
                 "%s has no checksums (written by an older peach-data): corruption "
                 "inside it cannot be detected; regenerate it to add them",
                 path,
             )
-    return digests
+    return records
 
 
 def _log_params(scene: str) -> tuple[str, ...]:
@@ -110,7 +111,9 @@ class EpisodeDataModule(L.LightningDataModule):
         scene, dim, preset = str(cfg.scene.name), int(cfg.scene.dim), str(cfg.preset.data)
         # the content digest of every split: metrics.json records it, and a resumed run
         # refuses data that changed under it
-        self.data_digests = verify_splits(paths, scene, dim, preset)
+        verified = verify_splits(paths, scene, dim, preset)
+        self.data_digests = {s: v["sha256"] for s, v in verified.items()}
+        self.data_field_digests = {s: v["field_sha256"] for s, v in verified.items()}
         self.stores = {
             s: TaskStore(p, scene=scene, dim=dim, preset=preset) for s, p in paths.items()
         }

@@ -237,6 +237,7 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
             best_rel,
             data.data_digests,
             built_with,
+            data.data_field_digests,
         )
         write_outputs(run_dir, metrics, model, data)
         log_test_metrics(loggers, metrics, data.n_ctx_max, trainer.global_step)
