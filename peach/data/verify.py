@@ -40,9 +40,9 @@ def verify_file(
     fields: dict = {}  # one sha256 per field name: where two builds differ
 
     def add(field: str, head: str, data: bytes) -> None:
-        digest.update(head.encode() + data)
-        part = fields.setdefault(field, hashlib.sha256())
-        part.update(head.encode() + data)
+        for h in (digest, fields.setdefault(field, hashlib.sha256())):
+            h.update(head.encode())
+            h.update(data)
 
     with h5py.File(path, "r") as f:
         tasks = sorted(k for k in f if k.startswith("task_"))
