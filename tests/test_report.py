@@ -872,7 +872,7 @@ def test_a_step_count_from_the_command_line_or_the_scene_default_is_one_group(tm
 
 
 def test_runs_tested_on_different_data_builds_are_flagged(tmp_path):
-    """Two builds of one scene's test data make errors incomparable: the report says which
+    """Two builds of one scene's test data may make errors incomparable: the report says which
     runs used which; runs of one build, or without a digest, raise nothing."""
     root = tmp_path / "runs"
     for name, seed in (("a", 0), ("b", 1), ("c", 2)):

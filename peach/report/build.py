@@ -12,7 +12,7 @@ import numpy as np
 
 from peach.report import paper, plots, sizing, tables
 from peach.report.bench import BenchTiming, load_bench, match_bench
-from peach.report.collect import Collection, ReportInputError, collect
+from peach.report.collect import Collection, ReportInputError, collect, shown_path
 from peach.report.groups import (
     Group,
     Stat,
@@ -115,13 +115,7 @@ def parse_fem_seconds(items) -> dict[str, float]:
     return out
 
 
-def _shown(p: Path) -> str:
-    """``p`` relative to the working directory when it lies inside it, else absolute."""
-    p = Path(p).absolute()
-    try:
-        return str(p.relative_to(Path.cwd()))
-    except ValueError:
-        return str(p)
+_shown = shown_path
 
 
 @dataclass

@@ -226,9 +226,19 @@ def collect(paths) -> Collection:
     return out
 
 
+def shown_path(p: Path) -> str:
+    """``p`` relative to the working directory when it lies inside it, else absolute."""
+    p = Path(p).absolute()
+    try:
+        return str(p.relative_to(Path.cwd()))
+    except ValueError:
+        return str(p)
+
+
 def mixed_test_data(runs: list[Run]) -> list[str]:
     """One warning per scene whose runs were tested on different builds of its test data
-    (their errors are not comparable); runs without a recorded digest are not judged."""
+    (their errors may differ for that reason alone); runs without a recorded digest are not
+    judged."""
     by_scene: dict[str, dict[str, list[Run]]] = {}
     for r in runs:
         if r.test_data:
@@ -237,12 +247,12 @@ def mixed_test_data(runs: list[Run]) -> list[str]:
     for scene, builds in sorted(by_scene.items()):
         if len(builds) > 1:
             parts = "; ".join(
-                f"{d[:12]}: " + ", ".join(sorted(str(r.metrics_path) for r in rs))
+                f"{d[:12]}: " + ", ".join(sorted(shown_path(r.metrics_path) for r in rs))
                 for d, rs in sorted(builds.items(), key=lambda kv: -len(kv[1]))
             )
             out.append(
                 f"{scene}: runs were tested on {len(builds)} different builds of the test data, "
-                f"whose errors are not comparable ({parts}){_differing_fields(builds)}"
+                f"whose errors may not be comparable ({parts}){_differing_fields(builds)}"
             )
     return out
 
