@@ -7,6 +7,7 @@ flipped byte inside a chunk fails the read instead of yielding a wrong coordinat
 from __future__ import annotations
 
 import hashlib
+import json
 from pathlib import Path
 
 import h5py
@@ -23,7 +24,7 @@ def verify_file(
     preset: str | None = None,
 ) -> dict:
     """Check ``path`` completely; returns ``{"tasks", "trajectories", "checksummed", "sha256",
-    "field_sha256"}``.
+    "field_sha256", "environment"}``.
 
     ``checksummed`` is False for files written before datasets carried checksums: their
     structure and values are checked, but a flipped byte could go unnoticed. ``sha256`` is a
@@ -32,6 +33,8 @@ def verify_file(
     run: two files with equal digests hold the same data. ``field_sha256`` digests each field
     (``params``, ``mesh_pos``, ``sdf_value``, ...) over the whole file, so that two builds
     whose ``sha256`` differ show which fields do (the solves, the ray casts or the SDF).
+    ``environment`` is the file's record of the process that generated it (``None`` for files
+    written before it existed; the raw text if it is not JSON: it is informational only).
     """
     path = Path(path)
     attrs = check_file(path, scene=scene, dim=dim, preset=preset)
@@ -81,4 +84,14 @@ def verify_file(
         "checksummed": checksummed,
         "sha256": digest.hexdigest(),
         "field_sha256": {k: h.hexdigest() for k, h in sorted(fields.items())},
+        "environment": _recorded_environment(attrs.get("environment")),
     }
+
+
+def _recorded_environment(text: str | None) -> dict | str | None:
+    if text is None:
+        return None
+    try:
+        return json.loads(text)
+    except ValueError:
+        return str(text)

@@ -115,9 +115,6 @@ def parse_fem_seconds(items) -> dict[str, float]:
     return out
 
 
-_shown = shown_path
-
-
 @dataclass
 class _Inputs:
     """What every section reads: the grouped runs and the main-results rows per scene."""
@@ -162,7 +159,7 @@ def build_report(
     """
     coll = collect(paths)
     if not coll.runs:
-        reasons = "; ".join(f"{_shown(s.path)}: {s.reason}" for s in coll.skipped)
+        reasons = "; ".join(f"{shown_path(s.path)}: {s.reason}" for s in coll.skipped)
         raise ReportInputError(f"no usable run among {len(coll.skipped)} metrics files ({reasons})")
     try:
         timings = load_bench(bench or [], coll.warnings)
@@ -387,7 +384,7 @@ def _latent_space(inp: _Inputs) -> Section:
             run = g.latents_run()
             lat = load_latents(run.latents_path)
             if isinstance(lat, str):
-                msg = f"`{_shown(run.latents_path)}` ({s}/{g.key.method}): {lat}"
+                msg = f"`{shown_path(run.latents_path)}` ({s}/{g.key.method}): {lat}"
                 not_used.append(msg)
                 inp.warnings.append(f"latents file {msg}; left out of latent_space")
                 continue
@@ -396,7 +393,7 @@ def _latent_space(inp: _Inputs) -> Section:
                     "scene": s,
                     "group": g,
                     "run": run,
-                    "run_shown": _shown(run.latents_path),
+                    "run_shown": shown_path(run.latents_path),
                     "latents": lat,
                     "projection": project(lat),
                 }
@@ -440,7 +437,7 @@ def _remove_stale(out: Path, sections: dict[str, Section], warnings: list[str]) 
         stale = out / name
         if name not in written and stale.is_file():
             stale.unlink()
-            warnings.append(f"removed {name} left in {_shown(out)} by an earlier report")
+            warnings.append(f"removed {name} left in {shown_path(out)} by an earlier report")
 
 
 def _qualitative_section(out: Path, scenes, rows, groups, warnings: list[str]) -> Section:
@@ -461,7 +458,7 @@ def _qualitative_section(out: Path, scenes, rows, groups, warnings: list[str]) -
                 continue
             run = g.qualitative_run()
             q = load_qualitative(run.qualitative_path)
-            where = f"`{_shown(run.qualitative_path)}` ({s}/{g.key.method})"
+            where = f"`{shown_path(run.qualitative_path)}` ({s}/{g.key.method})"
             if isinstance(q, str):
                 not_used.append(f"{where}: {q}")
                 warnings.append(f"qualitative file {where}: {q}; left out of qualitative")
@@ -477,7 +474,7 @@ def _qualitative_section(out: Path, scenes, rows, groups, warnings: list[str]) -
                 warnings.append(f"qualitative file {msg}; left out of qualitative")
                 continue
             entries.append(
-                {"group": g, "run": run, "run_shown": _shown(run.qualitative_path), "q": q}
+                {"group": g, "run": run, "run_shown": shown_path(run.qualitative_path), "q": q}
             )
         if entries:
             frames = frame_indices(entries[0]["q"].n_frames)
@@ -533,11 +530,11 @@ def _index(coll: Collection, groups: list[Group], sections: dict[str, Section], 
         else:
             out.append(f"- {title}: not written — {sec.reason}.")
     out.append("\n## Inputs\n")
-    out += [f"- `{_shown(p)}`" for p in coll.inputs]
+    out += [f"- `{shown_path(p)}`" for p in coll.inputs]
     out.append(f"\n## Runs read ({len(coll.runs)})\n")
     rows = [
         [
-            f"`{_shown(r.metrics_path)}`",
+            f"`{shown_path(r.metrics_path)}`",
             r.scene,
             r.method,
             r.aux,
@@ -570,7 +567,7 @@ def _index(coll: Collection, groups: list[Group], sections: dict[str, Section], 
         out.append(
             tables.md_table(
                 ["metrics file", "reason"],
-                [[f"`{_shown(s.path)}`", s.reason.replace("|", "\\|")] for s in coll.skipped],
+                [[f"`{shown_path(s.path)}`", s.reason.replace("|", "\\|")] for s in coll.skipped],
             )
         )
     else:

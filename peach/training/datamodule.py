@@ -59,7 +59,7 @@ def ensure_data(cfg: DictConfig) -> dict[str, Path]:
 def verify_splits(paths: dict[str, Path], scene: str, dim: int, preset: str) -> dict[str, dict]:
     """Read and check every split before training, so a corrupt test file is found now, not
     after hours of training; returns each split's :func:`peach.data.verify.verify_file`
-    record (its content digest ``sha256`` and per-field ``field_sha256``)."""
+    record (content digest ``sha256``, per-field ``field_sha256``, ``environment``)."""
     from peach.data.verify import verify_file
 
     records = {}
@@ -111,9 +111,8 @@ class EpisodeDataModule(L.LightningDataModule):
         scene, dim, preset = str(cfg.scene.name), int(cfg.scene.dim), str(cfg.preset.data)
         # the content digest of every split: metrics.json records it, and a resumed run
         # refuses data that changed under it
-        verified = verify_splits(paths, scene, dim, preset)
-        self.data_digests = {s: v["sha256"] for s, v in verified.items()}
-        self.data_field_digests = {s: v["field_sha256"] for s, v in verified.items()}
+        self.data_records = verify_splits(paths, scene, dim, preset)
+        self.data_digests = {s: v["sha256"] for s, v in self.data_records.items()}
         self.stores = {
             s: TaskStore(p, scene=scene, dim=dim, preset=preset) for s, p in paths.items()
         }

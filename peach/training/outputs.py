@@ -70,17 +70,15 @@ def run_metrics(
     evaluation: dict,
     splits: list[str],
     best_checkpoint: str | None,
-    data_digests: dict[str, str] | None = None,
-    data_environments: dict[str, str | None] | None = None,
-    data_fields: dict[str, dict[str, str]] | None = None,
+    data_records: dict[str, dict] | None = None,
 ) -> dict:
     """The ``metrics.json`` document; ``identity`` holds scene, method, components, seed,
     preset and run name. ``"test"`` is the contract's key: an OOD-only dataset reports its
-    ``test_ood`` split there. ``"data"`` holds each split's content digest (and, with
-    ``data_fields``, one per field), so that runs tested on different builds of a dataset
-    can be told apart; ``"environment"`` what this
-    process ran with and (``data_environments``: each split's ``environment`` attribute, a
-    JSON string or None for older files) what each split was generated with."""
+    ``test_ood`` split there. ``data_records`` are the splits'
+    :func:`peach.data.verify.verify_file` records: ``"data"`` holds each split's content
+    digest and one per field, so that runs tested on different builds of a dataset can be
+    told apart; ``"environment"`` what this process ran with and what each split was
+    generated with."""
     results = evaluation["results"]
     return {
         **identity,
@@ -93,12 +91,12 @@ def run_metrics(
         "stability": evaluation["stability"],
         "best_checkpoint": best_checkpoint,
         "data": {
-            s: {"sha256": d, **({"fields": data_fields[s]} if s in (data_fields or {}) else {})}
-            for s, d in (data_digests or {}).items()
+            s: {"sha256": r["sha256"], "fields": r["field_sha256"]}
+            for s, r in (data_records or {}).items()
         },
         "environment": {
             "run": environment(),
-            "data": {s: json.loads(e) if e else None for s, e in (data_environments or {}).items()},
+            "data": {s: r["environment"] for s, r in (data_records or {}).items()},
         },
     }
 

@@ -227,17 +227,8 @@ def train_and_evaluate(cfg: DictConfig, run_dir: str | Path, plan: RunPlan | Non
         }
         evaluation = evaluate_run(cfg, model, data)
         best_rel = str(Path(best).relative_to(run_dir)) if best else None
-        built_with = {s: st.attrs.get("environment") for s, st in data.stores.items()}
         metrics = run_metrics(
-            identity,
-            model,
-            train,
-            evaluation,
-            data.eval_splits,
-            best_rel,
-            data.data_digests,
-            built_with,
-            data.data_field_digests,
+            identity, model, train, evaluation, data.eval_splits, best_rel, data.data_records
         )
         write_outputs(run_dir, metrics, model, data)
         log_test_metrics(loggers, metrics, data.n_ctx_max, trainer.global_step)
