@@ -27,6 +27,8 @@ def test_bench_writes_the_figures(tmp_path):
     assert r["train_step_ms"]["min"] <= r["train_step_ms"]["median"] <= r["train_step_ms"]["max"]
     assert r["shapes"]["frames"] == 12 and r["by_threads"]["1"]["encode_ms"] == r["encode_ms"]
     assert r["heap"] == "reuse"  # glibc here
+    assert r["environment"]["packages"]["torch"] == r["machine"]["torch"]
+    assert r["environment"]["cpus"] == r["machine"]["cpu_count"]
 
 
 def test_bench_refuses_bad_arguments(tmp_path):

@@ -17,6 +17,7 @@ from datetime import date
 from pathlib import Path
 
 import peach.cli._threads  # noqa: F401  (BLAS at one thread, as peach-data runs the FEM)
+from peach.environment import environment
 from peach.errors import PeachError
 from peach.io import atomic_write_text
 
@@ -139,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
             "platform": platform.platform(),
             "torch": torch.__version__,
         },
+        # The full record peach-data and peach-train keep: CPU model and package versions.
+        "environment": environment(),
         "date": date.today().isoformat(),
         "by_threads": {},
     }
