@@ -190,3 +190,21 @@ def test_oracle_gradient_reaches_params_when_asked():
 def test_oracle_accepts_no_hparams():
     with pytest.raises(TypeError):
         OracleEncoder(SPEC, width=16)
+
+
+def test_mango_displacement_scale_divides_the_motion():
+    batch = _batch(seed=3)
+    pos = batch.context.mesh_pos
+    x0 = pos[:, :, :1]
+    spec = ModelSpec(**{**vars(SPEC), "disp_scale": 0.05})
+    torch.manual_seed(0)
+    scaled = MangoMeshEncoder(spec, **SMALL)  # "auto": spec.disp_scale
+    torch.manual_seed(0)
+    plain = MangoMeshEncoder(spec, **SMALL, displacement_scale=1.0)
+    assert scaled.displacement_scale == 0.05
+    shrunk = _with_mesh(batch, x0 + (pos - x0) / 0.05, batch.context.mesh_node_mask)
+    torch.testing.assert_close(scaled(batch).latents, plain(shrunk).latents)
+    assert not torch.allclose(scaled(batch).latents, plain(batch).latents)
+    for bad in (0.0, -1.0, "rms"):
+        with pytest.raises(ConfigError, match="displacement_scale"):
+            MangoMeshEncoder(spec, **SMALL, displacement_scale=bad)

@@ -4,7 +4,7 @@ Reads the ground-truth mesh trajectories of the context (``ContextBatch.mesh_pos
 [B, C, T, N, D]``, privileged information that a real sensor does not give) and, for each
 context trajectory independently:
 
-1. per node, the frame features ``[x_t - x_0, x_0]`` (``2 D`` channels over ``T`` frames) go
+1. per node, the frame features ``[(x_t - x_0) / s, x_0]`` (``2 D`` channels over ``T`` frames) go
    through a 1D CNN over time (``TemporalCNN``: 4 x (Conv1d k3 -> activation -> MaxPool 2),
    then a global max over time);
 2. the CNN feature is concatenated with ``x_0`` and an MLP gives a per-node feature
@@ -38,6 +38,12 @@ class MangoMeshEncoder(ContextEncoder):
     ``width``: hidden and output width of the per-node MLP and hidden width of the set MLP;
     ``cnn_widths``: channels of the temporal conv blocks; ``n_pool``: how many of them (the
     first) end with a max-pool of 2; ``activation``: used everywhere.
+
+    ``displacement_scale`` ``s`` divides the displacement channels: ``1.0`` feeds them in
+    normalised coordinates, ``"auto"`` in units of the scene's RMS displacement
+    (``spec.disp_scale``). Where the motion is small against the mesh (the Sheet: RMS 0.03
+    against positions of ~0.7), the node mean leaves the contexts' latents almost equal at
+    initialisation, and ``"auto"`` makes their differences larger.
     """
 
     consumes = "mesh"
@@ -49,12 +55,20 @@ class MangoMeshEncoder(ContextEncoder):
         cnn_widths: Sequence[int] = (32, 64, 64, 128),
         n_pool: int = 4,
         activation: str = "leaky_relu",
+        displacement_scale: float | str = "auto",
     ) -> None:
         super().__init__(spec)
         if self.latent_dim <= 0:
             raise ConfigError("the mango_mesh encoder needs spec.latent_dim > 0")
         if width < 1:
             raise ConfigError(f"width must be >= 1, got {width}")
+        if displacement_scale == "auto":
+            displacement_scale = spec.disp_scale
+        if isinstance(displacement_scale, str) or not float(displacement_scale) > 0:
+            raise ConfigError(
+                f"displacement_scale must be 'auto' or a number > 0, got {displacement_scale!r}"
+            )
+        self.displacement_scale = float(displacement_scale)
         d = spec.dim
         self.width = int(width)
         self.cnn = TemporalCNN(2 * d, cnn_widths, n_pool, activation)
@@ -95,7 +109,8 @@ class MangoMeshEncoder(ContextEncoder):
         ctx_of_node = idx // n  # index into the flattened B*C contexts
         traj = pos.permute(0, 1, 3, 4, 2).reshape(b * c * n, d, t).index_select(0, idx)
         x0 = traj[:, :, :1]  # [R, D, 1]
-        feat = torch.cat([traj - x0, x0.expand_as(traj)], dim=1)  # [R, 2D, T]
+        disp = (traj - x0) / self.displacement_scale
+        feat = torch.cat([disp, x0.expand_as(traj)], dim=1)  # [R, 2D, T]
         h = self.cnn(feat)  # [R, cnn_out]
         h = self.node_mlp(torch.cat([h, x0.squeeze(2)], dim=1))  # [R, width]
         total = h.new_zeros(b * c, self.width).index_add(0, ctx_of_node, h)
