@@ -489,3 +489,18 @@ def test_settings_added_later_keep_older_runs_resumable():
     assert config_differences(old, now) == []
     now["trainer"]["num_nodes"] = 2
     assert config_differences(old, now) == ["trainer.num_nodes: saved 1, now 2"]
+
+
+def test_a_mesh_encoder_run_saved_before_its_displacement_scale_is_not_resumed_with_auto():
+    """The mesh encoder's inputs changed scale when ``displacement_scale`` came: a run saved
+    without it trained on unscaled displacements, so resuming it with "auto" is refused."""
+    from peach.training.identity import config_differences
+
+    old = {"seed": 0, "encoder": {"name": "mango_mesh", "hparams": {"width": 64}}}
+    now = {"seed": 0, "encoder": {"name": "mango_mesh", "hparams": {"width": 64}}}
+    now["encoder"]["hparams"]["displacement_scale"] = 1.0
+    assert config_differences(old, now) == []
+    now["encoder"]["hparams"]["displacement_scale"] = "auto"
+    assert config_differences(old, now) == [
+        "encoder.hparams.displacement_scale: saved 1.0, now 'auto'"
+    ]

@@ -900,3 +900,21 @@ def test_runs_tested_on_different_data_builds_are_flagged(tmp_path):
     del m["data"]
     (root / "c" / "metrics.json").write_text(json.dumps(m))
     assert not collect([root]).warnings
+
+
+def test_runs_whose_latent_is_the_same_for_every_task_are_flagged(tmp_path):
+    """An encoder that collapsed to one latent for every test task reads nothing of the
+    context; the report names such runs and leaves the others (and runs without the figure)."""
+    root = tmp_path / "runs"
+    spreads = {"flat": 2e-6, "reads": 0.4, "old": None}
+    for seed, (name, spread) in enumerate(spreads.items()):
+        _write_run(root / name, "scene_a", "gnn", "param", seed, 1e-3, SPEED["peach"])
+        if spread is not None:
+            m = json.loads((root / name / "metrics.json").read_text())
+            m["test"]["latent_spread"] = {"std": spread, "rms": 1.0, "relative": spread}
+            (root / name / "metrics.json").write_text(json.dumps(m))
+    (w,) = collect([root]).warnings
+    assert w.startswith("1 run(s) ended with the same latent for every test task")
+    assert f"{root / 'flat' / 'metrics.json'} (2.0e-06)" in w
+    assert "reads/" not in w and "old/" not in w
+    assert "same latent" in (build_report([root], tmp_path / "out").out / "index.md").read_text()

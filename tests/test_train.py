@@ -13,6 +13,7 @@ from conftest import run_cli
 from peach.data.dataset import EpisodeDataset, TaskStore, collate, eval_episodes
 from peach.data.normalize import Stats, compute_stats
 from peach.interfaces import ModelSpec
+from peach.training.evaluate import latent_spread
 from peach.training.module import NonFiniteLossError, PeachModule
 
 TINY = ["preset=tiny", "trainer.progress=false"]
@@ -107,6 +108,9 @@ def test_run_writes_the_contract(tiny_run):
     assert z["latents"].shape[0] == z["params"].shape[0] == 2 and list(z["param_names"]) == [
         "poisson_ratio"
     ]
+    spread = m["test"]["latent_spread"]  # computed from the latents just written
+    assert spread == pytest.approx(latent_spread(z["latents"]))
+    assert 0 < spread["relative"] and spread["std"] > 0
     assert list((tiny_run / "csv").glob("**/metrics.csv"))
     ckpt = torch.load(tiny_run / "checkpoints" / "best.ckpt", weights_only=True)
     assert "state_dict" in ckpt and "hyper_parameters" in ckpt
@@ -203,7 +207,7 @@ def test_no_context_method(tiny_data, tmp_path):
     assert str(z["consumes"]) == "none" and z["pred"].shape == z["truth"].shape
     assert z["context_pc"].shape[0] == 1 and int(z["n_context"]) == 2  # one cloud kept, C = 2
     assert np.isfinite(z["context_pc"]).all()
-    assert not (tmp_path / "latents.npz").exists()
+    assert not (tmp_path / "latents.npz").exists() and "latent_spread" not in m["test"]
 
 
 @pytest.mark.parametrize(
@@ -318,3 +322,13 @@ def test_optimiser_is_fused_adamw_with_the_schedule(tiny_data):
         opt.step()
         sched.step()
     assert opt.param_groups[0]["lr"] == pytest.approx(0.05 * 2e-3)  # cosine down to 5 %
+
+
+def test_latent_spread_tells_a_constant_latent_from_a_varied_one():
+    rng = np.random.default_rng(0)
+    varied = latent_spread(rng.normal(size=(8, 16)))
+    assert 0.8 < varied["relative"] <= 1.0
+    collapsed = latent_spread(np.full((8, 16), 3e-4) + 1e-9 * rng.normal(size=(8, 16)))
+    assert collapsed["relative"] < 1e-4 and collapsed["rms"] == pytest.approx(3e-4, rel=1e-3)
+    assert latent_spread(np.zeros((3, 4)))["relative"] == 0.0
+    assert latent_spread(np.ones((1, 4)))["std"] == 0.0  # one task: nothing to compare

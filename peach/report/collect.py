@@ -133,6 +133,7 @@ class Run:
     qualitative_path: Path | None = None
     test_data: str | None = None  # content digest of the split it was tested on
     test_data_fields: dict[str, str] | None = field(default=None, compare=False, repr=False)
+    latent_spread: float | None = None  # relative spread of the test tasks' latents
     variant: str = ""  # set by ``collect``, see ``assign_variants``
     # the flattened config (``a.b.c`` keys) without bookkeeping keys; None without a config
     settings: dict[str, object] | None = field(default=None, compare=False, repr=False)
@@ -223,6 +224,7 @@ def collect(paths) -> Collection:
         (out.runs if isinstance(result, Run) else out.skipped).append(result)
     out.runs = assign_variants(out.runs)
     out.warnings.extend(mixed_test_data(out.runs))
+    out.warnings.extend(constant_latents(out.runs))
     return out
 
 
@@ -255,6 +257,29 @@ def mixed_test_data(runs: list[Run]) -> list[str]:
                 f"whose errors may not be comparable ({parts}){_differing_fields(builds)}"
             )
     return out
+
+
+# Below this relative spread over the test tasks a latent carries nothing of the task: a
+# trained encoder that reads the material gives ~0.1-1, a collapsed one ~1e-6.
+CONSTANT_LATENT = 1e-3
+
+
+def constant_latents(runs: list[Run]) -> list[str]:
+    """One warning listing the runs whose latent is the same for every test task (relative
+    spread below ``CONSTANT_LATENT``): their encoder reads nothing of the context, so they
+    measure the simulator without a material, like No Context."""
+    flat = sorted(
+        (r for r in runs if r.latent_spread is not None and r.latent_spread < CONSTANT_LATENT),
+        key=lambda r: str(r.metrics_path),
+    )
+    if not flat:
+        return []
+    listed = ", ".join(f"{shown_path(r.metrics_path)} ({r.latent_spread:.1e})" for r in flat)
+    return [
+        f"{len(flat)} run(s) ended with the same latent for every test task (relative spread "
+        f"over the test tasks below {CONSTANT_LATENT:g}): their encoder reads nothing of the "
+        f"context: {listed}"
+    ]
 
 
 def _differing_fields(builds: dict[str, list[Run]]) -> str:
@@ -530,6 +555,7 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
     steps = _get(m, "train", "steps")
     digest = _get(m, "data", split or "test", "sha256")
     fields = _get(m, "data", split or "test", "fields")
+    spread = _number(_get(m, "test", "latent_spread", "relative"))
     return Run(
         metrics_path=Path(path),
         scene=scene_key,
@@ -556,4 +582,5 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
         qualitative_path=qualitative_path_for(Path(path)),
         test_data=digest if isinstance(digest, str) else None,
         test_data_fields=fields if isinstance(fields, dict) else None,
+        latent_spread=spread if spread is not None and math.isfinite(spread) else None,
     )

@@ -44,6 +44,7 @@ ADDED_DEFAULTS: dict[str, object] = {
     "encoder.hparams.points_per_frame": None,
     "encoder.hparams.centre_ratio": None,
     "encoder.hparams.position_features": False,
+    "encoder.hparams.displacement_scale": 1.0,
 }
 # the raw size tables: their effect is the resolved ``sizes`` node, which is compared
 DERIVED_KEYS = ("scene.sizes", "preset.sizes")

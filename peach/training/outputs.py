@@ -18,6 +18,7 @@ from peach.io import atomic_write, atomic_write_text
 from peach.training.datamodule import EpisodeDataModule
 from peach.training.evaluate import (
     evaluate,
+    latent_spread,
     measure_speed,
     qualitative_sample,
     stability,
@@ -102,10 +103,12 @@ def run_metrics(
 
 
 def write_outputs(run_dir: Path, metrics: dict, model, data: EpisodeDataModule) -> None:
-    """``latents.npz`` (methods with a latent), ``qualitative.npz`` and, last, ``metrics.json``."""
+    """``latents.npz`` (methods with a latent; their spread over the test tasks goes into
+    ``metrics["test"]["latent_spread"]``), ``qualitative.npz`` and, last, ``metrics.json``."""
     test = data.datasets[data.eval_splits[0]]
     latents = task_latents(model, test, data.n_ctx_max)
     if latents is not None:
+        metrics["test"]["latent_spread"] = latent_spread(latents["latents"])
         names = np.array(data.param_names)
         atomic_write(run_dir / "latents.npz", lambda p: np.savez(p, param_names=names, **latents))
     sample = qualitative_sample(model, test, data.n_ctx_max)  # one test rollout, world units
@@ -121,6 +124,8 @@ def log_test_metrics(loggers: list, metrics: dict, n_ctx_max: int, step: int) ->
         f"test/encode_ms_C{n_ctx_max}": speed["encode_ms"][str(n_ctx_max)],
         "test/rollout_ms": speed["rollout_ms"],
     }
+    if "latent_spread" in metrics["test"]:
+        values["test/latent_spread"] = metrics["test"]["latent_spread"]["relative"]
     for lg in loggers:
         lg.log_metrics(values, step=step)
         lg.finalize("success")
