@@ -917,4 +917,9 @@ def test_runs_whose_latent_is_the_same_for_every_task_are_flagged(tmp_path):
     assert w.startswith("1 run(s) ended with the same latent for every test task")
     assert f"{root / 'flat' / 'metrics.json'} (2.0e-06)" in w
     assert "reads/" not in w and "old/" not in w
+    # a run recorded before metrics.json held the figure: computed from its latents.npz
+    lat = np.full((4, 3), 0.5) + 1e-9 * np.arange(12).reshape(4, 3)
+    np.savez(root / "old" / "latents.npz", latents=lat, params=np.ones((4, 1)), param_names=["E"])
+    (w,) = collect([root]).warnings
+    assert w.startswith("2 run(s)") and f"{root / 'old' / 'metrics.json'} (" in w
     assert "same latent" in (build_report([root], tmp_path / "out").out / "index.md").read_text()

@@ -13,7 +13,7 @@ from conftest import run_cli
 from peach.data.dataset import EpisodeDataset, TaskStore, collate, eval_episodes
 from peach.data.normalize import Stats, compute_stats
 from peach.interfaces import ModelSpec
-from peach.training.evaluate import latent_spread
+from peach.latent_spread import latent_spread
 from peach.training.module import NonFiniteLossError, PeachModule
 
 TINY = ["preset=tiny", "trainer.progress=false"]

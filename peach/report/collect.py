@@ -27,6 +27,8 @@ from pathlib import Path
 import yaml
 
 from peach.errors import PeachError
+from peach.latent_spread import latent_spread
+from peach.report.latents import Latents, load_latents
 from peach.training.identity import ADDED_DEFAULTS, DERIVED_KEYS, RESULT_NEUTRAL_KEYS, flatten
 
 METRICS_SUFFIX = "metrics.json"
@@ -556,6 +558,10 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
     digest = _get(m, "data", split or "test", "sha256")
     fields = _get(m, "data", split or "test", "fields")
     spread = _number(_get(m, "test", "latent_spread", "relative"))
+    latents_path = latents_path_for(Path(path))
+    if spread is None and latents_path is not None:  # recorded before metrics.json held it
+        lat = load_latents(latents_path)
+        spread = latent_spread(lat.latents)["relative"] if isinstance(lat, Latents) else None
     return Run(
         metrics_path=Path(path),
         scene=scene_key,
@@ -577,7 +583,7 @@ def load_run(path: Path, warnings: list[str] | None = None) -> Run | Skipped:
         config_path=cfg_path,
         settings=_settings(cfg),
         stability=_stability(m.get("stability"), Path(path), warnings),
-        latents_path=latents_path_for(Path(path)),
+        latents_path=latents_path,
         steps=steps if isinstance(steps, int) and not isinstance(steps, bool) else None,
         qualitative_path=qualitative_path_for(Path(path)),
         test_data=digest if isinstance(digest, str) else None,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+from peach.latent_spread import latent_spread
 from peach.report.groups import Group, Stat
 from peach.report.paper import Ratio, fmt_fold, paper_aux_relative
 from peach.report.style import (
@@ -379,7 +380,9 @@ def latent_space(entries: list[dict], skipped: list[str]) -> str:
         "two principal components (numpy SVD). Explained = fraction of the latents' variance "
         "per component; corr(PC1, p) = |Pearson r| of the first component with the task's raw "
         "physical parameter p (1: PC1 encodes p linearly; absolute because the sign of a "
-        "component is arbitrary). One seed only: no spread over seeds.\n",
+        "component is arbitrary); spread = the latents' std over tasks / their RMS (below "
+        "1e-3 the latent is one constant and the PCA describes noise the simulator cannot "
+        "use). One seed only: no spread over seeds.\n",
     ]
     for s in sorted({e["scene"] for e in entries}):
         mine = [e for e in entries if e["scene"] == s]
@@ -398,6 +401,7 @@ def latent_space(entries: list[dict], skipped: list[str]) -> str:
                     str(lat.dim),
                     _pct(proj.explained[0]),
                     _pct(proj.explained[1]),
+                    f"{latent_spread(lat.latents)['relative']:.1e}",
                 ]
                 + [_corr(corr.get(n, math.nan)) for n in names]
             )
@@ -405,7 +409,7 @@ def latent_space(entries: list[dict], skipped: list[str]) -> str:
         out.append(
             md_table(
                 ["method", "variant", "seed", "run", "tasks", "latent dim"]
-                + ["explained PC1", "explained PC2"]
+                + ["explained PC1", "explained PC2", "spread"]
                 + [f"corr(PC1, {n})" for n in names],
                 rows,
             )

@@ -15,10 +15,10 @@ from omegaconf import DictConfig
 
 from peach.environment import environment
 from peach.io import atomic_write, atomic_write_text
+from peach.latent_spread import latent_spread
 from peach.training.datamodule import EpisodeDataModule
 from peach.training.evaluate import (
     evaluate,
-    latent_spread,
     measure_speed,
     qualitative_sample,
     stability,
