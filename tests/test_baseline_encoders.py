@@ -205,6 +205,6 @@ def test_mango_displacement_scale_divides_the_motion():
     shrunk = _with_mesh(batch, x0 + (pos - x0) / 0.05, batch.context.mesh_node_mask)
     torch.testing.assert_close(scaled(batch).latents, plain(shrunk).latents)
     assert not torch.allclose(scaled(batch).latents, plain(batch).latents)
-    for bad in (0.0, -1.0, "rms"):
+    for bad in (0.0, -1.0, "rms", None, float("nan"), True):
         with pytest.raises(ConfigError, match="displacement_scale"):
             MangoMeshEncoder(spec, **SMALL, displacement_scale=bad)

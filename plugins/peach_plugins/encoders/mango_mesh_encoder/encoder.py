@@ -64,7 +64,10 @@ class MangoMeshEncoder(ContextEncoder):
             raise ConfigError(f"width must be >= 1, got {width}")
         if displacement_scale == "auto":
             displacement_scale = spec.disp_scale
-        if isinstance(displacement_scale, str) or not float(displacement_scale) > 0:
+        number = isinstance(displacement_scale, int | float) and not isinstance(
+            displacement_scale, bool
+        )
+        if not number or not displacement_scale > 0:
             raise ConfigError(
                 f"displacement_scale must be 'auto' or a number > 0, got {displacement_scale!r}"
             )
