@@ -55,6 +55,7 @@ encoder:
   name: mango_mesh
   hparams:
     width: 64
+    displacement_scale: auto
 aggregator:
   name: max
   hparams: {}
