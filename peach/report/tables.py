@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import math
 
-from peach.latent_spread import latent_spread
 from peach.report.groups import Group, Stat
 from peach.report.paper import Ratio, fmt_fold, paper_aux_relative
 from peach.report.style import (
@@ -401,7 +400,7 @@ def latent_space(entries: list[dict], skipped: list[str]) -> str:
                     str(lat.dim),
                     _pct(proj.explained[0]),
                     _pct(proj.explained[1]),
-                    f"{latent_spread(lat.latents)['relative']:.1e}",
+                    "—" if e["run"].latent_spread is None else f"{e['run'].latent_spread:.1e}",
                 ]
                 + [_corr(corr.get(n, math.nan)) for n in names]
             )
