@@ -194,15 +194,17 @@ def test_paper_centre_count_under_the_ratio():
     assert GnnEncoder(SPEC).n_centres_per_frame(70) == 7  # 0.1 * 70 is 7.000000000000001
 
 
-def test_gradients_reach_every_parameter():
-    enc = _encoder(frame_stride=2)
+@pytest.mark.parametrize("position_encoding", [None, "fourier"])
+def test_gradients_reach_every_parameter(position_encoding):
+    enc = _encoder(frame_stride=2, position_encoding=position_encoding)
     enc(_batch()).latents.square().sum().backward()
     missing = [n for n, p in enc.named_parameters() if p.grad is None or not p.grad.abs().sum()]
     assert not missing, f"no gradient reached {missing}"
 
 
-def test_point_order_invariance():
-    enc, batch = _encoder().eval(), _batch(seed=1)
+@pytest.mark.parametrize("position_encoding", [None, "fourier"])
+def test_point_order_invariance(position_encoding):
+    enc, batch = _encoder(position_encoding=position_encoding).eval(), _batch(seed=1)
     ctx = batch.context
     b, c, k, p, _ = ctx.pc_pos.shape
     perm = torch.rand(b, c, k, p, generator=torch.Generator().manual_seed(5)).argsort(dim=-1)
@@ -215,6 +217,25 @@ def test_point_order_invariance():
         a, z = enc(batch), enc(permuted)
     torch.testing.assert_close(a.latents, z.latents, atol=1e-5, rtol=1e-5)
     torch.testing.assert_close(a.token_pos, z.token_pos)
+
+
+def test_position_encoding_sees_where_the_object_is():
+    """By default the graph sees positions only as differences: shifting every context point
+    by one vector changes no latent. With ``position_encoding="fourier"`` it does."""
+    batch = _batch(seed=3)
+    ctx = batch.context
+    shift = torch.tensor([0.3, -0.2])
+    moved = _with_context(batch, pc_pos=ctx.pc_pos + shift * ctx.mask[..., None, None, None])
+    with torch.no_grad():
+        plain = _encoder().eval()
+        torch.testing.assert_close(plain(batch).latents, plain(moved).latents, atol=1e-5, rtol=1e-4)
+        placed = _encoder(position_encoding="fourier").eval()
+        a, z = placed(batch).latents, placed(moved).latents
+    real = ctx.mask
+    assert (a[real] - z[real]).abs().amax(dim=-1).min() > 1e-4
+    assert GnnEncoder(SPEC, **SMALL, position_encoding="fourier").node_encoder[0].in_features == (
+        GnnEncoder(SPEC, **SMALL).node_encoder[0].in_features + SPEC.dim * 2 * 8
+    )
 
 
 def test_padded_contexts_change_nothing():
@@ -267,6 +288,10 @@ def test_bad_config_and_data():
         GnnEncoder(SPEC, centre_ratio=0.0)
     with pytest.raises(ConfigError, match="points_per_frame"):
         GnnEncoder(SPEC, points_per_frame=0)
+    with pytest.raises(ConfigError, match="position_encoding"):
+        GnnEncoder(SPEC, position_encoding="absolute")
+    with pytest.raises(ConfigError, match="space_lambda"):
+        GnnEncoder(SPEC, position_encoding="fourier", space_lambda_min=0.0)
     with pytest.raises(ConfigError):
         GnnEncoder(ModelSpec(dim=2, n_params=1, n_frames=4, n_observed=2, n_points=8, latent_dim=0))
     batch = _batch()

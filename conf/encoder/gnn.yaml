@@ -9,3 +9,4 @@ hparams:
   frame_stride: ${sizes.frame_stride}
   points_per_frame: ${sizes.points_per_frame}  # the clouds PEACH and PSTNet see
   centre_ratio: 0.1  # centres per frame: ceil(0.1 x points), at most n_centres (52 of 512)
+  position_encoding: null  # 'fourier': add Fourier features of each centre's absolute position

@@ -45,6 +45,7 @@ ADDED_DEFAULTS: dict[str, object] = {
     "encoder.hparams.centre_ratio": None,
     "encoder.hparams.position_features": False,
     "encoder.hparams.displacement_scale": 1.0,
+    "encoder.hparams.position_encoding": None,
 }
 # the raw size tables: their effect is the resolved ``sizes`` node, which is compared
 DERIVED_KEYS = ("scene.sizes", "preset.sizes")

@@ -11,7 +11,10 @@ Per context trajectory of K observed frames of P points:
    tokens shrink with the points as PEACH's do (``centre_ratio=None``: ``min(n_centres, P)``);
 3. PointNet patch tokens: a shared MLP on ``[neighbour - centre, onehot(type)]``, max-pooled
    over the patch -> ``token_dim``;
-4. node features ``MLP([token, FF(t)])`` (Fourier features of the frame's normalised time t);
+4. node features ``MLP([token, FF(t)])`` (Fourier features of the frame's normalised time t;
+   with ``position_encoding="fourier"`` also ``FF(c)`` of the centre's absolute position c,
+   wavelengths ``space_lambda_min..space_lambda_max`` as PEACH's tokens; off by default, as in
+   the paper, where the graph sees positions only as differences along its edges);
    edges of the spatio-temporal graph (``graph.build_space_time_edges``: ``within_k``-NN in a
    frame, ``temporal_k``-NN to the following frames, both directions) with edge features
    ``MLP([c_dst - c_src, |c_dst - c_src|, t_dst - t_src, onehot(frame offset)])`` on the centre
@@ -101,10 +104,18 @@ class GnnEncoder(ContextEncoder):
         tau: float = 16.0,
         token_source: str = "patch",
         fps_backend: str = "auto",
+        position_encoding: str | None = None,
+        space_lambda_min: float = 0.02,
+        space_lambda_max: float = 4.0,
     ) -> None:
         super().__init__(spec)
         if self.latent_dim <= 0:
             raise ConfigError("the gnn encoder needs spec.latent_dim > 0")
+        if position_encoding not in (None, "none", "fourier"):
+            raise ConfigError(
+                f"encoder.hparams.position_encoding must be null, 'none' or 'fourier', "
+                f"got {position_encoding!r}"
+            )
         if min(n_centres, patch_size, token_dim, width, mlp_layers, frame_stride) < 1:
             raise ConfigError(
                 "n_centres, patch_size, token_dim, width, mlp_layers and frame_stride must be >= 1"
@@ -140,10 +151,18 @@ class GnnEncoder(ContextEncoder):
         d = spec.dim
         self.pointnet = mlp(d + self.n_point_types, token_dim, tuple(pointnet_hidden), activation)
         self.time_ff = FourierFeatures(1, n_frequencies, time_lambda_min, time_lambda_max)
+        try:
+            self.space_ff = (
+                FourierFeatures(d, n_frequencies, space_lambda_min, space_lambda_max)
+                if position_encoding == "fourier"
+                else None
+            )
+        except ValueError as err:
+            raise ConfigError(f"encoder.hparams.space_lambda_min/max: {err}") from None
         hidden = [width] * (mlp_layers - 1)
-        self.node_encoder = mlp(
-            token_dim + self.time_ff.out_dim, width, hidden, activation, layer_norm=True
-        )
+        node_in = token_dim + self.time_ff.out_dim
+        node_in += 0 if self.space_ff is None else self.space_ff.out_dim
+        self.node_encoder = mlp(node_in, width, hidden, activation, layer_norm=True)
         self.n_offsets = 2 * len(self.temporal_k) + 1  # frame offsets -T..T
         self.edge_encoder = mlp(d + 2 + self.n_offsets, width, hidden, activation, layer_norm=True)
         self.blocks = nn.ModuleList(
@@ -195,7 +214,10 @@ class GnnEncoder(ContextEncoder):
         e = self.edge_encoder(
             torch.cat([rel, rel.norm(dim=-1, keepdim=True), t[dst] - t[src], kind], dim=-1)
         )
-        h = self.node_encoder(torch.cat([tokens.reshape(n, -1), self.time_ff(t)], dim=-1))
+        node_in = [tokens.reshape(n, -1), self.time_ff(t)]
+        if self.space_ff is not None:
+            node_in.append(self.space_ff(pos))
+        h = self.node_encoder(torch.cat(node_in, dim=-1))
         graph = flat_graph(src, dst, n)
         for block in self.blocks:
             h, e = block(h, e, graph)
