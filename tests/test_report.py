@@ -16,7 +16,8 @@ import pytest
 from peach.cli.report import main as cli_main
 from peach.report import build_report, pareto_front
 from peach.report.collect import ReportInputError, collect, size_label
-from peach.report.groups import group_runs
+from peach.report.defaults import is_default
+from peach.report.groups import group_runs, primary_groups
 from peach.report.latents import load_latents, pca2
 from peach.report.qualitative import frame_indices, load_qualitative
 from peach.report.style import FALLBACK_COLORS, METHOD_COLORS, method_color
@@ -706,6 +707,32 @@ def test_runs_differing_in_another_setting_are_not_averaged(tmp_path):
     shutil.rmtree(tmp_path / "c")
     (g,) = group_runs(collect([tmp_path]).runs)
     assert g.key.variant == "" and g.n == 2
+
+
+def test_the_shipped_default_variant_is_shown_before_an_older_one(tmp_path):
+    """Two seeds of the mango_mesh encoder with ``displacement_scale=1.0`` and one with the
+    shipped ``auto``: the main results show ``auto``, although the other has more seeds."""
+    for name, seed, scale in (("old0", 0, 1.0), ("old1", 1, 1.0), ("new0", 0, "auto")):
+        d = tmp_path / name
+        _write_run(d, "scene_a", "mango", "param", seed, 1e-3, SPEED["peach"])
+        with (d / "config.yaml").open("a") as f:
+            f.write(f"encoder:\n  name: mango_mesh\n  hparams:\n    displacement_scale: {scale}\n")
+    groups = group_runs(collect([tmp_path]).runs)
+    by = {g.key.variant: g for g in groups}
+    assert sorted(by) == [
+        "encoder.hparams.displacement_scale=1.0",
+        "encoder.hparams.displacement_scale=auto",
+    ]
+    assert by["encoder.hparams.displacement_scale=auto"].variant_default is True
+    assert by["encoder.hparams.displacement_scale=1.0"].variant_default is False
+    (shown,) = primary_groups(groups).values()
+    assert shown.key.variant == "encoder.hparams.displacement_scale=auto" and shown.n == 1
+    # keys the shipped configs do not fix (no such file, an interpolated value) are unknown
+    assert is_default(["encoder.hparams.width"], {"encoder.name": "mango_mesh"}) is None
+    assert (
+        is_default(["encoder.hparams.x"], {"encoder.name": "nope", "encoder.hparams.x": 1}) is None
+    )
+    assert is_default(["trainer.lr"], None) is None
 
 
 def test_a_setting_older_configs_lack_compares_as_its_old_default(tmp_path):

@@ -28,6 +28,7 @@ import yaml
 
 from peach.errors import PeachError
 from peach.latent_spread import latent_spread
+from peach.report.defaults import is_default
 from peach.report.latents import Latents, load_latents
 from peach.training.identity import ADDED_DEFAULTS, DERIVED_KEYS, RESULT_NEUTRAL_KEYS, flatten
 
@@ -137,6 +138,8 @@ class Run:
     test_data_fields: dict[str, str] | None = field(default=None, compare=False, repr=False)
     latent_spread: float | None = None  # relative spread of the test tasks' latents
     variant: str = ""  # set by ``collect``, see ``assign_variants``
+    # whether the variant's settings are the configs' current defaults (None: unknown)
+    variant_default: bool | None = field(default=None, compare=False)
     # the flattened config (``a.b.c`` keys) without bookkeeping keys; None without a config
     settings: dict[str, object] | None = field(default=None, compare=False, repr=False)
 
@@ -349,7 +352,7 @@ def assign_variants(runs: list[Run]) -> list[Run]:
             continue
         for i, f in zip(idx, flats, strict=True):
             label = "config unknown" if f is None else ", ".join(f"{k}={f[k]}" for k in differ)
-            out[i] = replace(runs[i], variant=label)
+            out[i] = replace(runs[i], variant=label, variant_default=is_default(differ, f))
     return out
 
 

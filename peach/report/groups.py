@@ -48,6 +48,14 @@ class Group:
         return len(self.runs)
 
     @property
+    def variant_default(self) -> bool | None:
+        """Whether the group's variant settings are the configs' defaults: True for a group
+        without a variant, None when unknown (see ``peach.report.defaults``)."""
+        if not self.key.variant:
+            return True
+        return self.runs[0].variant_default if self.runs else None
+
+    @property
     def seeds(self) -> list:
         return sorted((r.seed for r in self.runs), key=lambda s: (s is None, s))
 
@@ -182,8 +190,9 @@ def _but_steps(k: GroupKey) -> tuple:
 def preference(g: Group, size_votes: dict | None = None, steps_votes: dict | None = None) -> tuple:
     """Sort key of a method's groups, best first: the method's default aux setting,
     augmentation on, the model size most other methods of the scene share (so bars compare
-    models of one size), then the training steps most methods share, most seeds, the longer
-    training, then by name."""
+    models of one size), then the training steps most methods share, the variant of the
+    current config defaults (``Run.variant_default``), most seeds, the longer training, then
+    by name."""
     default = DEFAULT_AUX.get(g.key.method)
     votes = (size_votes or {}).get((g.key.scene, g.key.size), 0)
     s_votes = (steps_votes or {}).get((g.key.scene, g.key.steps), 0)
@@ -192,6 +201,7 @@ def preference(g: Group, size_votes: dict | None = None, steps_votes: dict | Non
         {True: 0, None: 1, False: 2}[g.key.augment],
         -votes,
         -s_votes,
+        {True: 0, None: 1, False: 2}[g.variant_default],
         -g.n,
         -(g.key.steps or 0),
         g.key.size,

@@ -1,0 +1,61 @@
+"""Whether a run's variant settings are the shipped configs' current defaults.
+
+Runs of one method that differ in a setting (``encoder.hparams.displacement_scale=1.0``
+against ``auto``) form separate groups; the report shows the one of the current defaults
+first. A setting ``<group>.<path>`` is looked up in ``conf/<group>/<name>.yaml``, where
+``<name>`` is the run's own ``<group>.name``; values given by interpolation (a scene's
+sizes) or not in that file are unknown.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping
+from functools import lru_cache
+
+import yaml
+
+from peach.paths import conf_dir
+
+_MISSING = object()
+
+
+@lru_cache(maxsize=64)
+def _group_file(group: str, name: str) -> dict | None:
+    try:
+        path = conf_dir() / group / f"{name}.yaml"
+        data = yaml.safe_load(path.read_text()) if path.is_file() else None
+    except (OSError, yaml.YAMLError, FileNotFoundError):
+        return None
+    return data if isinstance(data, dict) else None
+
+
+def config_default(key: str, settings: Mapping[str, object]) -> object:
+    """The shipped default of the flattened ``key`` for a run with ``settings``, or
+    ``_MISSING`` when the configs do not fix it."""
+    group, _, rest = key.partition(".")
+    name = settings.get(f"{group}.name")
+    if not rest or not isinstance(name, str):
+        return _MISSING
+    node: object = _group_file(group, name)
+    for part in rest.split("."):
+        if not isinstance(node, dict) or part not in node:
+            return _MISSING
+        node = node[part]
+    if isinstance(node, str) and "${" in node:
+        return _MISSING
+    return node
+
+
+def is_default(keys: Iterable[str], settings: Mapping[str, object] | None) -> bool | None:
+    """True when every one of ``keys`` has its shipped default in ``settings``, False when
+    one has another value, None when a key's default is unknown."""
+    if settings is None:
+        return None
+    unknown = False
+    for key in keys:
+        value = config_default(key, settings)
+        if value is _MISSING or key not in settings:
+            unknown = True
+        elif value != settings[key]:
+            return False
+    return None if unknown else True
