@@ -733,6 +733,11 @@ def test_the_shipped_default_variant_is_shown_before_an_older_one(tmp_path):
         is_default(["encoder.hparams.x"], {"encoder.name": "nope", "encoder.hparams.x": 1}) is None
     )
     assert is_default(["trainer.lr"], None) is None
+    # alone, the older default still names its setting: it is not shown as the current one
+    shutil.rmtree(tmp_path / "new0")
+    (g,) = group_runs(collect([tmp_path]).runs)
+    assert g.n == 2 and g.key.variant == "encoder.hparams.displacement_scale=1.0"
+    assert g.variant_default is False
 
 
 def test_a_setting_older_configs_lack_compares_as_its_old_default(tmp_path):

@@ -28,7 +28,7 @@ import yaml
 
 from peach.errors import PeachError
 from peach.latent_spread import latent_spread
-from peach.report.defaults import is_default
+from peach.report.defaults import is_default, off_default
 from peach.report.latents import Latents, load_latents
 from peach.training.identity import ADDED_DEFAULTS, DERIVED_KEYS, RESULT_NEUTRAL_KEYS, flatten
 
@@ -334,25 +334,30 @@ def assign_variants(runs: list[Run]) -> list[Run]:
     """Runs with one group key whose configs differ in a setting other than the seed and
     bookkeeping (``BOOKKEEPING_KEYS``) get ``variant = "key=value, ..."`` naming those settings,
     so that they are not averaged as seeds.  Keys missing from a config (written by an older
-    version) are not compared; a run without a readable config becomes "config unknown"."""
+    version) are not compared; a run without a readable config becomes "config unknown".
+    A setting whose default has changed (``LEGACY_DEFAULTS``) is named as well wherever a run
+    holds another value than the shipped configs, even in a group of its own, so that a
+    result of an older default is not shown as the current one."""
     by: dict[GroupKey, list[int]] = defaultdict(list)
     for i, r in enumerate(runs):
         by[r.key].append(i)
     out = list(runs)
     for idx in by.values():
-        if len(idx) < 2:
-            continue
         flats = [runs[i].settings for i in idx]
         known = [f for f in flats if f is not None]
-        if len(known) < 2:
-            continue
-        common = set.intersection(*(set(f) for f in known))
-        differ = sorted(k for k in common if len({repr(f[k]) for f in known}) > 1)
-        if not differ:
+        differ: set[str] = set()
+        if len(known) >= 2:
+            common = set.intersection(*(set(f) for f in known))
+            differ = {k for k in common if len({repr(f[k]) for f in known}) > 1}
+        stale = {k for f in known for k in off_default(LEGACY_DEFAULTS, f)}
+        keys = sorted(differ | stale)
+        if not keys:
             continue
         for i, f in zip(idx, flats, strict=True):
-            label = "config unknown" if f is None else ", ".join(f"{k}={f[k]}" for k in differ)
-            out[i] = replace(runs[i], variant=label, variant_default=is_default(differ, f))
+            label = (
+                "config unknown" if f is None else ", ".join(f"{k}={f[k]}" for k in keys if k in f)
+            )
+            out[i] = replace(runs[i], variant=label, variant_default=is_default(keys, f))
     return out
 
 

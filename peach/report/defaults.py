@@ -59,3 +59,16 @@ def is_default(keys: Iterable[str], settings: Mapping[str, object] | None) -> bo
         elif value != settings[key]:
             return False
     return None if unknown else True
+
+
+def off_default(keys: Iterable[str], settings: Mapping[str, object] | None) -> list[str]:
+    """Those of ``keys`` that ``settings`` holds with another value than the shipped default
+    (keys whose default is unknown are left out)."""
+    if settings is None:
+        return []
+    out = []
+    for key in keys:
+        value = config_default(key, settings)
+        if key in settings and value is not _MISSING and value != settings[key]:
+            out.append(key)
+    return out
