@@ -24,7 +24,7 @@ def _group_file(group: str, name: str) -> dict | None:
     try:
         path = conf_dir() / group / f"{name}.yaml"
         data = yaml.safe_load(path.read_text()) if path.is_file() else None
-    except (OSError, yaml.YAMLError, FileNotFoundError):
+    except (OSError, yaml.YAMLError):  # conf_dir raises FileNotFoundError, an OSError
         return None
     return data if isinstance(data, dict) else None
 
