@@ -15,18 +15,20 @@ from functools import lru_cache
 import yaml
 
 from peach.paths import conf_dir
+from peach.training.identity import flatten
 
 _MISSING = object()
 
 
 @lru_cache(maxsize=64)
-def _group_file(group: str, name: str) -> dict | None:
+def _group_file(group: str, name: str) -> dict[str, object]:
+    """``conf/<group>/<name>.yaml`` flattened to dotted keys; empty when unreadable."""
     try:
         path = conf_dir() / group / f"{name}.yaml"
         data = yaml.safe_load(path.read_text()) if path.is_file() else None
     except (OSError, yaml.YAMLError):  # conf_dir raises FileNotFoundError, an OSError
-        return None
-    return data if isinstance(data, dict) else None
+        return {}
+    return flatten(data) if isinstance(data, dict) else {}
 
 
 def config_default(key: str, settings: Mapping[str, object]) -> object:
@@ -36,14 +38,18 @@ def config_default(key: str, settings: Mapping[str, object]) -> object:
     name = settings.get(f"{group}.name")
     if not rest or not isinstance(name, str):
         return _MISSING
-    node: object = _group_file(group, name)
-    for part in rest.split("."):
-        if not isinstance(node, dict) or part not in node:
-            return _MISSING
-        node = node[part]
-    if isinstance(node, str) and "${" in node:
+    value = _group_file(group, name).get(rest, _MISSING)
+    if isinstance(value, str) and "${" in value:
         return _MISSING
-    return node
+    return value
+
+
+def _at_default(key: str, settings: Mapping[str, object]) -> bool | None:
+    """Whether ``settings`` holds ``key`` at its shipped default; None when unknown."""
+    value = config_default(key, settings)
+    if value is _MISSING or key not in settings:
+        return None
+    return value == settings[key]
 
 
 def is_default(keys: Iterable[str], settings: Mapping[str, object] | None) -> bool | None:
@@ -51,14 +57,10 @@ def is_default(keys: Iterable[str], settings: Mapping[str, object] | None) -> bo
     one has another value, None when a key's default is unknown."""
     if settings is None:
         return None
-    unknown = False
-    for key in keys:
-        value = config_default(key, settings)
-        if value is _MISSING or key not in settings:
-            unknown = True
-        elif value != settings[key]:
-            return False
-    return None if unknown else True
+    verdicts = [_at_default(k, settings) for k in keys]
+    if False in verdicts:
+        return False
+    return None if None in verdicts else True
 
 
 def off_default(keys: Iterable[str], settings: Mapping[str, object] | None) -> list[str]:
@@ -66,9 +68,4 @@ def off_default(keys: Iterable[str], settings: Mapping[str, object] | None) -> l
     (keys whose default is unknown are left out)."""
     if settings is None:
         return []
-    out = []
-    for key in keys:
-        value = config_default(key, settings)
-        if key in settings and value is not _MISSING and value != settings[key]:
-            out.append(key)
-    return out
+    return [k for k in keys if _at_default(k, settings) is False]
