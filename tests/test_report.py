@@ -782,6 +782,9 @@ def test_speed_chart_takes_times_from_matching_bench_files(tmp_path):
     other["n_params"]["simulator"] += 1  # another model: must not match
     (bench / "other.json").write_text(json.dumps(other))
     (bench / "broken.json").write_text("{")
+    partial = {"scene": "deforming_block", "method": "peach"}  # a peach-bench file cut short
+    (bench / "partial.json").write_text(json.dumps(partial))
+    (bench / "memory_chart.json").write_text(json.dumps({"rows": []}))  # another benchmark's
     rep = build_report([demo], tmp_path / "out", bench=[bench])
     (panel,) = rep.sections["speed_accuracy"].data["panels"]
     by = {pt["group"].key.method: pt for pt in panel["points"]}
@@ -797,7 +800,10 @@ def test_speed_chart_takes_times_from_matching_bench_files(tmp_path):
     assert (
         f"{b['fem_ms_per_trajectory']:.1f} ms per trajectory (from the `peach-bench` files)" in text
     )
-    assert any("broken.json" in w for w in rep.warnings)
+    assert any("broken.json" in w and "left out" in w for w in rep.warnings)
+    assert any("partial.json" in w and "'n_params'" in w for w in rep.warnings)
+    (other_note,) = [w for w in rep.warnings if "memory_chart.json" in w]
+    assert other_note.startswith("1 JSON file(s) under --bench are not peach-bench timings")
     with pytest.raises(ReportInputError, match="no_such"):
         build_report([demo], tmp_path / "out2", bench=[tmp_path / "no_such"])
 

@@ -40,14 +40,26 @@ class BenchTiming:
         return f"peach-bench, {self.threads} thread{'s' if self.threads != 1 else ''}{comp}"
 
 
+# A file with none of these keys is another benchmark's output kept beside the timings (a
+# folder such as docs/results/speed holds both), not a broken peach-bench file.
+BENCH_KEYS = ("scene", "encode_ms", "rollout_ms_per_trajectory")
+
+
+class NotBenchFile(ValueError):
+    """A JSON object without any of peach-bench's keys."""
+
+
 def read_bench(path: Path) -> BenchTiming:
-    """One ``peach-bench --json`` file; ValueError naming the file and field when malformed."""
+    """One ``peach-bench --json`` file; ValueError naming the file and field when malformed,
+    NotBenchFile when the object has none of peach-bench's keys."""
     try:
         d = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as exc:
         raise ValueError(f"{path}: not a readable JSON file ({exc})") from exc
     if not isinstance(d, dict):
         raise ValueError(f"{path}: expected a JSON object from peach-bench --json")
+    if not any(k in d for k in BENCH_KEYS):
+        raise NotBenchFile(str(path))
     for key in ("scene", "method"):
         if not isinstance(d.get(key), str):
             raise ValueError(f"{path}: field {key!r} must be a string")
@@ -79,13 +91,22 @@ def read_bench(path: Path) -> BenchTiming:
 
 
 def load_bench(paths, warnings: list[str]) -> list[BenchTiming]:
-    """Every bench file under ``paths``; malformed files are left out with a warning."""
-    out = []
+    """Every bench file under ``paths``; malformed files are left out with a warning each,
+    other benchmarks' JSON files with one warning naming them all."""
+    out, others = [], []
     for f in json_files(paths, "--bench"):
         try:
             out.append(read_bench(f))
+        except NotBenchFile:
+            others.append(f.name)
         except ValueError as exc:
             warnings.append(f"bench file left out: {exc}")
+    if others:
+        keys = ", ".join(repr(k) for k in BENCH_KEYS)
+        warnings.append(
+            f"{len(others)} JSON file(s) under --bench are not peach-bench timings (none of "
+            f"{keys}) and were not used: {', '.join(others)}"
+        )
     return out
 
 
