@@ -373,8 +373,10 @@ def latent_space(entries: list[dict], skipped: list[str]) -> str:
     out = [
         "# Latent space: PCA of the task latents\n",
         "![latent space](latent_space.png)\n",
-        "One run per scene and method (the first seed of the group shown in the main results "
-        "that has a `latents.npz`; the run is named below). Its latents (one aggregated latent "
+        "One run per scene and method: the first seed with a `latents.npz` of the group shown "
+        "in the main results or, where no run of that group has one, of another group of the "
+        "same method (the variant column says which; the run is named). Its latents (one "
+        "aggregated latent "
         "per test task, from the largest context size) are centred and projected onto their "
         "two principal components (numpy SVD). Explained = fraction of the latents' variance "
         "per component; corr(PC1, p) = |Pearson r| of the first component with the task's raw "
@@ -438,8 +440,9 @@ def qualitative(panels: list[dict], skipped: list[str]) -> str:
         "# Qualitative: predicted against ground-truth meshes\n",
         "One test trajectory per scene: the first evaluation episode at the largest context "
         "size (test task 0, its first target trajectory), as each run wrote it to "
-        "`qualitative.npz` at the end of training. One row per method (the first seed of the "
-        "group shown in the main results that has the file; the run is named below) under the "
+        "`qualitative.npz` at the end of training. One row per method (the first seed with the "
+        "file of the group shown in the main results or, where no run of that group has one, of "
+        "another group of the same method; the run is named below) under the "
         "ground truth; six frames spread over the trajectory (0, (T-1)/5, ..., T-1); the first "
         "column is the context point cloud the method was given (the first context trajectory "
         "at its first observed frame; object points grey, collider points cyan), faded for "
