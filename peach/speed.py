@@ -102,15 +102,28 @@ def _summary(ts: Sequence[float], scale: float = 1e3) -> dict:
     }
 
 
-def matmul_rate(repeats: int = 5) -> float:
-    """GFLOP/s of one ``MATMUL`` product at the current thread count (the reference rate)."""
+def synchronizer(device: torch.device) -> Callable[[], None]:
+    """What a timer calls before reading the clock: on a GPU the kernels run asynchronously,
+    so a time read without waiting for them measures only their launch."""
+    if device.type == "cuda":
+        return lambda: torch.cuda.synchronize(device)
+    return lambda: None
+
+
+def matmul_rate(repeats: int = 5, device: torch.device | str = "cpu") -> float:
+    """GFLOP/s of one ``MATMUL`` product on ``device`` (on the CPU at the current thread
+    count): the reference rate."""
+    device = torch.device(device)
+    sync = synchronizer(device)
     m, k, n = MATMUL
-    a, b = torch.randn(m, k), torch.randn(k, n)
+    a, b = torch.randn(m, k, device=device), torch.randn(k, n, device=device)
     a @ b
+    sync()
     ts = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         a @ b
+        sync()
         ts.append(time.perf_counter() - t0)
     return 2 * m * k * n / float(np.median(ts)) / 1e9
 
@@ -141,19 +154,31 @@ def measure(
     train_batch: int = 2,
     compile_rollout: bool = False,
     train_step: bool = True,
+    device: torch.device | str = "cpu",
 ) -> dict:
     """Encode (C = 1..8), rollout per trajectory (per batch size), training step; alternating
     ``repeats`` rounds after one warm-up round. ``compile_rollout`` times the rollouts through
     ``torch.compile`` (``peach.compiled``), alternating with the eager ones
     (``rollout_eager_ms_per_trajectory``); the warm-up round then holds the compilation, which
     ``rollout_first_call_ms`` reports. ``train_step=False`` skips the training step
-    (``train_step_ms`` is then None)."""
+    (``train_step_ms`` is then None). On a ``device`` other than the CPU the module and the
+    batches move there, every timed call waits for its kernels, and ``peak_device_mb`` is the
+    most memory torch allocated on it."""
+    device = torch.device(device)
+    sync = synchronizer(device)
+    module.to(device)
+    if device.type == "cuda":
+        torch.cuda.reset_peak_memory_stats(device)
     with_sdf = "sdf" in module.aux
     with_mesh = module.encoder.consumes == "mesh"
-    enc_batches = {c: _batch(w, c, 1, False, with_mesh) for c in CONTEXTS}
-    roll_batches = {b: _batch(w, 1, b, False, with_mesh) for b in batches}
+
+    def batch(n_context: int, n_targets: int, sdf: bool = False):
+        return _batch(w, n_context, n_targets, sdf, with_mesh).to(device)
+
+    enc_batches = {c: batch(c, 1) for c in CONTEXTS}
+    roll_batches = {b: batch(1, b) for b in batches}
     if train_step:
-        train = _batch(w, max(CONTEXTS), train_batch, with_sdf, with_mesh)
+        train = batch(max(CONTEXTS), train_batch, with_sdf)
         opt = torch.optim.AdamW(module.parameters(), lr=1e-4)
 
     @torch.no_grad()
@@ -195,11 +220,12 @@ def measure(
         for k, fn in jobs.items():
             t0 = time.perf_counter()
             fn()
+            sync()
             if r:  # round 0 warms up
                 times[k].append(time.perf_counter() - t0)
             else:
                 first[k] = time.perf_counter() - t0
-    one = roll_batches[1] if 1 in roll_batches else _batch(w, 1, 1, False, with_mesh)
+    one = roll_batches[1] if 1 in roll_batches else batch(1, 1)
     gflop = rollout_gflops(module, one, latent1)  # one trajectory
     b0 = min(batches)  # the rate at the smallest batch timed
     roll1 = float(np.median(times[f"rollout_{b0}"])) / b0
@@ -224,9 +250,12 @@ def measure(
         "train_batch": train_batch,
         "rollout_gflops": round(gflop, 4),
         "rollout_gflops_per_s": round(gflop / roll1, 2),  # at batch min(batches)
-        "matmul_gflops_per_s": round(matmul_rate(), 2),
+        "matmul_gflops_per_s": round(matmul_rate(device=device), 2),
         "peak_rss_mb": round(_rss_mb(), 1),
+        "device": str(device),
     }
+    if device.type == "cuda":
+        out["peak_device_mb"] = round(torch.cuda.max_memory_allocated(device) / 2**20, 1)
     if compile_rollout:
         out["rollout_eager_ms_per_trajectory"] = per_trajectory("eager_rollout")
     return out

@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+import torch
 from conftest import run_cli
 
 
@@ -29,11 +31,36 @@ def test_bench_writes_the_figures(tmp_path):
     assert r["heap"] == "reuse"  # glibc here
     assert r["environment"]["packages"]["torch"] == r["machine"]["torch"]
     assert r["environment"]["cpus"] == r["machine"]["cpu_count"]
+    assert r["device"] == "cpu" and r["machine"]["device"] == "cpu" and "peak_device_mb" not in r
 
 
 def test_bench_refuses_bad_arguments(tmp_path):
     p = run_cli("peach-bench", "--size", "tiny", "--repeats", "0", check=False)
     assert p.returncode == 2 and "--repeats, --threads and --batches must be >= 1" in p.stderr
+
+
+@pytest.mark.parametrize(
+    ("device", "message"),
+    [
+        ("gpu0", "is not a torch device"),
+        ("meta", "expected cpu or cuda[:index]"),
+        pytest.param(
+            "cuda",
+            "sees no CUDA device",
+            marks=pytest.mark.skipif(torch.cuda.is_available(), reason="a CUDA device is here"),
+        ),
+    ],
+)
+def test_bench_names_a_device_it_cannot_time_on(device, message):
+    p = run_cli("peach-bench", "--size", "tiny", "--device", device, check=False)
+    assert p.returncode == 2 and f"--device {device!r}" in p.stderr and message in p.stderr
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs a CUDA device")
+def test_bench_times_on_a_cuda_device(tmp_path):
+    r = _bench(tmp_path / "g.json", "--batches", "1", "--device", "cuda")
+    assert r["device"].startswith("cuda") and r["peak_device_mb"] > 0
+    assert r["rollout_ms_per_trajectory"]["1"] > 0 and r["machine"]["device"] != "cpu"
 
 
 def test_bench_times_compiled_rollouts(tmp_path):

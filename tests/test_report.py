@@ -778,6 +778,10 @@ def test_speed_chart_takes_times_from_matching_bench_files(tmp_path):
     (bench / "peach_zcompiled.json").write_bytes(
         (speed_dir / "deforming_block_small_peach_compiled.json").read_bytes()
     )
+    # nor is a timing of the same model on a GPU, however recent
+    gpu = json.loads((speed_dir / "deforming_block_small_peach.json").read_text())
+    gpu |= {"device": "cuda", "date": "2999-01-01", "rollout_ms_per_trajectory": {"1": 0.5}}
+    (bench / "peach_zgpu.json").write_text(json.dumps(gpu))
     other = json.loads((speed_dir / "deforming_block_small_no_context.json").read_text())
     other["n_params"]["simulator"] += 1  # another model: must not match
     (bench / "other.json").write_text(json.dumps(other))

@@ -1,5 +1,6 @@
 """``peach-bench --scene deforming_block --size small --method peach [--checkpoint CKPT]
-[--threads 1 2] [--repeats 7] [--json FILE]``: speed of a model on a scene's real shapes.
+[--threads 1 2] [--repeats 7] [--device cuda] [--json FILE]``: speed of a model on a scene's
+real shapes.
 
 No dataset is needed: one trajectory of the scene's own FEM (timed, for the FEM column)
 gives every shape, and the model is built from the training config at ``--size`` with random
@@ -56,9 +57,36 @@ def _parser() -> argparse.ArgumentParser:
         help="skip the training step (e.g. a paper-size graph whose backward pass does not fit "
         "in memory); train_step_ms is then null and peak_rss_mb is inference only",
     )
+    p.add_argument(
+        "--device",
+        default="cpu",
+        help="torch device the model is timed on (cpu, cuda, cuda:1); the FEM runs on the CPU",
+    )
     p.add_argument("--json", default=None, metavar="FILE", help="write the figures to FILE")
     p.add_argument("overrides", nargs="*", help="peach-train config overrides (key=value)")
     return p
+
+
+def check_device(name: str):
+    """``name`` as a torch device that this torch can time on; PeachError naming it if not."""
+    import torch
+
+    try:
+        device = torch.device(name)
+    except (RuntimeError, ValueError) as exc:
+        raise PeachError(f"--device {name!r} is not a torch device ({exc})") from exc
+    if device.type not in ("cpu", "cuda"):
+        raise PeachError(f"--device {name!r}: expected cpu or cuda[:index]")
+    if device.type == "cuda":
+        if not torch.cuda.is_available():
+            raise PeachError(
+                f"--device {name!r}: this torch ({torch.__version__}) sees no CUDA device"
+            )
+        if device.index is not None and device.index >= torch.cuda.device_count():
+            raise PeachError(
+                f"--device {name!r}: only {torch.cuda.device_count()} CUDA device(s) visible"
+            )
+    return device
 
 
 def build(args, workload=None) -> tuple:
@@ -75,6 +103,7 @@ def build(args, workload=None) -> tuple:
 
     if args.repeats < 1 or min(args.threads) < 1 or min(args.batches) < 1:
         raise PeachError("--repeats, --threads and --batches must be >= 1")
+    check_device(args.device)
     with initialize_config_dir(str(conf_dir()), version_base="1.3"):
         cfg = compose(
             "train",
@@ -103,6 +132,13 @@ def build(args, workload=None) -> tuple:
             augment={"enabled": False},
         )
     return module, w, OmegaConf.to_container(cfg.sizes, resolve=True), int(cfg.trainer.batch_size)
+
+
+def _device_name(name: str) -> str:
+    import torch
+
+    device = torch.device(name)
+    return torch.cuda.get_device_name(device) if device.type == "cuda" else "cpu"
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -139,6 +175,7 @@ def main(argv: list[str] | None = None) -> int:
             "cpu_count": os.cpu_count(),
             "platform": platform.platform(),
             "torch": torch.__version__,
+            "device": _device_name(args.device),
         },
         # The full record peach-data and peach-train keep: CPU model and package versions.
         "environment": environment(),
@@ -155,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
             train_batch=batch_size,
             compile_rollout=args.compile,
             train_step=not args.no_train_step,
+            device=args.device,
         )
     first = result["by_threads"][str(args.threads[0])]
     result |= {"threads": args.threads[0], **first}

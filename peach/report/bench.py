@@ -27,6 +27,11 @@ class BenchTiming:
     fem_ms: float | None
     date: str
     compiled: bool = False  # rollouts timed through torch.compile (peach-bench --compile)
+    device: str = "cpu"  # peach-bench --device
+
+    @property
+    def on_cpu(self) -> bool:
+        return self.device.split(":")[0] == "cpu"
 
     @property
     def inference_ms(self) -> float:
@@ -37,6 +42,8 @@ class BenchTiming:
     @property
     def label(self) -> str:
         comp = ", compiled" if self.compiled else ""
+        if not self.on_cpu:
+            return f"peach-bench, {self.device}{comp}"
         return f"peach-bench, {self.threads} thread{'s' if self.threads != 1 else ''}{comp}"
 
 
@@ -87,6 +94,7 @@ def read_bench(path: Path) -> BenchTiming:
         fem_ms=non_negative(d.get("fem_ms_per_trajectory")),
         date=str(d.get("date", "")),
         compiled=d.get("rollout_compiled") is True,
+        device=str(d.get("device", "cpu")),
     )
 
 
@@ -114,11 +122,13 @@ def match_bench(
     timings: list[BenchTiming], scene: str, method: str, n_params
 ) -> BenchTiming | None:
     """The timing of ``method`` on ``scene`` whose parameter counts equal ``n_params``
-    (encoder, simulator, aux): eager before compiled (the runs time eager rollouts), then the
-    latest file."""
+    (encoder, simulator, aux): on the CPU before another device and eager before compiled
+    (the runs time eager rollouts on the CPU), then the latest file."""
     hits = [
         t
         for t in timings
         if t.scene == scene and t.method == method and t.n_params == tuple(n_params)
     ]
-    return max(hits, key=lambda t: (not t.compiled, t.date, str(t.path))) if hits else None
+    return (
+        max(hits, key=lambda t: (t.on_cpu, not t.compiled, t.date, str(t.path))) if hits else None
+    )
