@@ -16,11 +16,15 @@ import platform
 import sys
 from datetime import date
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import peach.cli._threads  # noqa: F401  (BLAS at one thread, as peach-data runs the FEM)
 from peach.environment import environment
 from peach.errors import PeachError
 from peach.io import atomic_write_text
+
+if TYPE_CHECKING:
+    import torch
 
 PROG = "peach-bench"
 
@@ -67,7 +71,7 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def check_device(name: str):
+def check_device(name: str) -> torch.device:
     """``name`` as a torch device that this torch can time on; PeachError naming it if not."""
     import torch
 
