@@ -15,6 +15,7 @@ from torchmetrics import MeanMetric
 from peach.data.batch import ContextBatch
 from peach.data.dataset import EpisodeDataset, collate, eval_episodes
 from peach.interfaces import masked_rollout_mse
+from peach.speed import synchronizer
 from peach.training.module import PeachModule
 
 
@@ -146,14 +147,16 @@ def measure_speed(
     model.eval()
     device = next(model.parameters()).device
 
+    sync = synchronizer(device)
+
     def median_ms(fn) -> float:
         fn()  # warm-up
+        sync()
         ts = []
         for _ in range(repeats):
             t0 = time.perf_counter()
             fn()
-            if device.type == "cuda":
-                torch.cuda.synchronize()
+            sync()
             ts.append(time.perf_counter() - t0)
         return 1e3 * sorted(ts)[len(ts) // 2]
 
